@@ -97,3 +97,22 @@ def _rank(scores, truth, greater, tied, ties: str) -> np.ndarray:
     if ties == "index":
         return _index_rank(scores, truth)
     raise ValueError(f"ties={ties!r}; expected one of {TIE_POLICIES}")
+
+
+def confusion(scores: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Counts of (true room, top-1 room), ``(R, R)`` int; ties go to the lower room index."""
+    scores, truth = _check(scores, truth)
+    n_rooms = scores.shape[1]
+    true_room = np.argmax(truth, axis=1)
+    predicted = np.argmax(scores, axis=1)
+    return np.bincount(true_room * n_rooms + predicted, minlength=n_rooms * n_rooms).reshape(n_rooms, n_rooms)
+
+
+def summarize(scores: np.ndarray, truth: np.ndarray, ties: str = "expected") -> dict[str, float]:
+    """The headline numbers of a score matrix: mAP, Hit@1/3/5 and MRR (means over rows), and the row count."""
+    return {
+        "mAP": float(average_precision(scores, truth).mean()),
+        **{f"hit{k}": float(hit_at_k(scores, truth, k, ties).mean()) for k in (1, 3, 5)},
+        "mrr": float(reciprocal_rank(scores, truth, ties).mean()),
+        "n_objects": float(len(scores)),
+    }

@@ -1,0 +1,74 @@
+"""Node features for the knowledge graph: the ``features=`` axis.
+
+A source returns ``NodeFeatures``: one row per object node (one per object for text, one per image
+for images), the room nodes' features and the objects' text features (for text queries at inference).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from cg import data
+
+
+@dataclass
+class NodeFeatures:
+    """Features of object nodes and rooms; ``objects`` is ``data.objects()`` or a subset, rooms ``data.rooms()``.
+
+    x ``(n, d)`` float32; node_object ``(n,)`` long index into ``objects``; node_split, per node, the
+    split a released file assigned (or None); rooms ``(R, d)``; object_text ``(O, d)``.
+    """
+
+    x: torch.Tensor
+    node_object: torch.Tensor
+    node_split: list[str | None]
+    rooms: torch.Tensor
+    object_text: torch.Tensor
+    objects: list[str]
+    room_names: list[str]
+    description: str
+
+    @property
+    def nodes_per_object(self) -> torch.Tensor:
+        return torch.bincount(self.node_object, minlength=len(self.objects))
+
+
+@dataclass
+class ReleasedText:
+    """One node per object: the released CLIP text embedding of its name (rooms: of the room name)."""
+
+    embeddings: str
+
+    def __call__(self) -> NodeFeatures:
+        objects, rooms = data.text_embeddings(self.embeddings)
+        names = data.objects()
+        return NodeFeatures(objects, torch.arange(len(names)), [None] * len(names), rooms, objects,
+                            names, data.rooms(), f"released text embeddings {self.embeddings}")
+
+
+@dataclass
+class ImageStoreFeatures:
+    """One node per image, read from a feature store (``python -m cg.features extract`` writes it)."""
+
+    store: str
+
+    def __call__(self) -> NodeFeatures:
+        from cg.features.store import read_store
+
+        store = read_store(Path(self.store))
+        known = set(data.objects())
+        unknown = sorted((set(store.object_names) | set(store.image_objects)) - known)
+        if unknown:
+            raise ValueError(f"feature store {self.store}: objects {unknown[:5]} are not in objects.txt")
+        if store.room_names != data.rooms():
+            raise ValueError(f"feature store {self.store}: room rows {store.room_names} must follow rooms.txt")
+        index = {n: i for i, n in enumerate(store.object_names)}
+        missing = sorted(set(store.image_objects) - set(index))
+        if missing:
+            raise ValueError(f"feature store {self.store}: images of {missing[:5]} have no object text row")
+        node_object = torch.tensor([index[o] for o in store.image_objects])
+        return NodeFeatures(store.images, node_object, list(store.image_splits), store.rooms, store.object_text,
+                            list(store.object_names), store.room_names,
+                            f"image features from {self.store} ({store.meta.get('model')})")

@@ -1,0 +1,75 @@
+"""The knowledge graph as a PyG ``Data``: object nodes, then room nodes, edges from ``conf/edges``."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torch_geometric.data import Data
+
+from cg import data
+from cg.graph.adjacency import gcn_normalized_adjacency
+from cg.graph.edges import EdgeSpec, EdgeTable, build_edges, resolve_negative_weights, self_edges_only, validate_weights
+from cg.graph.soft_scores import soft_scores
+
+
+def edge_spec(cfg: DictConfig) -> EdgeSpec:
+    """``cfg.spec`` checked against the ``EdgeSpec`` schema: a misspelt key or a wrong type fails here."""
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(EdgeSpec), cfg.spec))
+
+
+def annotation_scores(objects: list[str], min_agreement: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Positive and negative soft scores ``(len(objects), R)`` from Housekeep's annotations."""
+    notes = data.housekeep_annotations()
+    rooms = data.rooms()
+    recep_room = np.array([rooms.index(room) for room, _ in notes.receptacles])
+    pos, neg = soft_scores(notes.ranks, recep_room, len(rooms), min_agreement)
+    rows = [notes.objects.index(o) for o in objects]
+    return pos[rows], neg[rows]
+
+
+def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False) -> Data:
+    """A ``Data`` with the edge list and the GCN-normalised adjacency, computed once here."""
+    validate_weights(table)
+    edge_index = torch.stack([table.src, table.dst])
+    adj = gcn_normalized_adjacency(edge_index, table.weight, x.shape[0], add_self_loops=add_self_loops)
+    return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj)
+
+
+def isolated(x: torch.Tensor) -> Data:
+    """Nodes with self edges only: how queries pass through the network at inference."""
+    return to_data(x, self_edges_only(x.shape[0]))
+
+
+@dataclass
+class KnowledgeGraph:
+    """The training graph. Nodes ``0..n-1`` are object nodes, ``n..n+R-1`` rooms.
+
+    node_object ``(n,)`` object index; node_room ``(n,)`` its true room; pos_weight ``(n,)`` the weight of
+    its edge to that room (the loss's anchor-positive weight).
+    """
+
+    data: Data
+    node_object: torch.Tensor
+    node_room: torch.Tensor
+    room_nodes: torch.Tensor
+    pos_weight: torch.Tensor
+    counts: dict[str, int]
+
+
+def build_graph(
+    x_objects: torch.Tensor, node_object: torch.Tensor, object_room: torch.Tensor, x_rooms: torch.Tensor,
+    pos: np.ndarray, neg: np.ndarray, cfg: DictConfig, generator: torch.Generator,
+) -> KnowledgeGraph:
+    """Build the graph of ``x_objects (n, d)`` and ``x_rooms (R, d)`` with the edge options ``cfg`` (conf/edges)."""
+    n, n_rooms = len(node_object), len(x_rooms)
+    table = build_edges(node_object, object_room, n_rooms, torch.as_tensor(pos), torch.as_tensor(neg), edge_spec(cfg), generator)
+    table = resolve_negative_weights(table, cfg.negative_weights)
+    graph = to_data(torch.cat([x_objects, x_rooms]).float(), table, cfg.add_self_loops)
+    to_room = (table.etype == 4) & (table.src < n)
+    pos_weight = torch.zeros(n)
+    pos_weight[table.src[to_room]] = table.weight[to_room]
+    counts = {f"edges_{name}": c for name, c in table.counts().items()}
+    counts.update(nodes_objects=n, nodes_rooms=n_rooms, edges_total=len(table.src))
+    return KnowledgeGraph(graph, node_object, object_room[node_object], torch.arange(n, n + n_rooms), pos_weight, counts)

@@ -1,0 +1,82 @@
+"""Graph encoders: node features ``(n, d)`` -> embeddings ``(n, out)``, each a ``model=`` option.
+
+Every encoder takes the same PyG ``Data`` (``x``, ``edge_index``, ``edge_weight``, and ``adj``,
+the GCN-normalised sparse adjacency computed once per graph), so swapping ``model=`` changes nothing
+else. ``MLPEncoder`` ignores the edges: it is the ablation that asks whether the graph matters.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch_geometric.data import Data
+from torch_geometric.nn import GATConv, SAGEConv
+
+from cg.model.layers import PrecomputedGCNConv
+
+
+class _Stack(nn.Module):
+    """Layers ``d -> hidden[0] -> ... -> hidden[-1]`` with LeakyReLU and dropout, then a linear head."""
+
+    def __init__(self, in_dim: int, hidden: list[int], out_dim: int, dropout: float, negative_slope: float):
+        super().__init__()
+        widths = [in_dim, *hidden]
+        self.convs = nn.ModuleList(self.layer(a, b) for a, b in zip(widths[:-1], widths[1:]))
+        self.head = nn.Linear(widths[-1], out_dim)
+        self.dropout = nn.Dropout(dropout)
+        self.act = nn.LeakyReLU(negative_slope)
+
+    def layer(self, in_dim: int, out_dim: int) -> nn.Module:
+        raise NotImplementedError
+
+    def propagate(self, conv: nn.Module, x: torch.Tensor, data: Data) -> torch.Tensor:
+        raise NotImplementedError
+
+    def forward(self, data: Data) -> torch.Tensor:
+        x = data.x
+        for conv in self.convs:
+            x = self.dropout(self.act(self.propagate(conv, x, data)))
+        return self.head(x)
+
+
+class GCNEncoder(_Stack):
+    """The released CLIPGraphs architecture by default: GCNConv d->256->128->64, Linear 64->128."""
+
+    def layer(self, in_dim, out_dim):
+        return PrecomputedGCNConv(in_dim, out_dim)
+
+    def propagate(self, conv, x, data):
+        return conv(x, data.adj)
+
+
+class GATEncoder(_Stack):
+    """Graph attention (edge weights enter as a 1-d edge feature)."""
+
+    def __init__(self, *args, heads: int = 1, **kwargs):
+        self.heads = heads
+        super().__init__(*args, **kwargs)
+
+    def layer(self, in_dim, out_dim):
+        return GATConv(in_dim, out_dim, heads=self.heads, concat=False, edge_dim=1, add_self_loops=False)
+
+    def propagate(self, conv, x, data):
+        return conv(x, data.edge_index, edge_attr=data.edge_weight[:, None])
+
+
+class SAGEEncoder(_Stack):
+    """GraphSAGE with mean aggregation (unweighted: SAGEConv takes no edge weights)."""
+
+    def layer(self, in_dim, out_dim):
+        return SAGEConv(in_dim, out_dim)
+
+    def propagate(self, conv, x, data):
+        return conv(x, data.edge_index)
+
+
+class MLPEncoder(_Stack):
+    """The same widths with no message passing: each node is encoded on its own."""
+
+    def layer(self, in_dim, out_dim):
+        return nn.Linear(in_dim, out_dim)
+
+    def propagate(self, conv, x, data):
+        return conv(x)

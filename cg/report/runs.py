@@ -1,0 +1,36 @@
+"""Reading finished job runs back from MLflow as one pandas frame."""
+from __future__ import annotations
+
+import mlflow
+import pandas as pd
+
+METRICS = ("mAP", "hit1", "hit3", "hit5", "mrr")
+
+
+def load_runs(tracking_uri: str, experiment: str) -> pd.DataFrame:
+    """Finished job runs (parents excluded) with ``params.*``, ``metrics.*``, ``tags.*`` columns; oldest first."""
+    mlflow.set_tracking_uri(tracking_uri)
+    if mlflow.get_experiment_by_name(experiment) is None:
+        return pd.DataFrame()
+    runs = mlflow.search_runs(
+        experiment_names=[experiment],
+        filter_string="attributes.status = 'FINISHED' and tags.`cg.role` = 'job'",
+        output_format="pandas",
+    )
+    return runs.sort_values(["start_time", "run_id"]).reset_index(drop=True)
+
+
+def select(runs: pd.DataFrame, **params: str) -> pd.DataFrame:
+    """Runs whose params equal the given values (``method="baseline"``, ``encoder="vit"``, ...)."""
+    if runs.empty:
+        return runs
+    mask = pd.Series(True, index=runs.index)
+    for key, value in params.items():
+        column = f"params.{key}"
+        mask &= runs[column].eq(value) if column in runs else False
+    return runs[mask]
+
+
+def latest(runs: pd.DataFrame) -> pd.Series | None:
+    """The newest of ``runs`` (a rerun replaces an older result), or None."""
+    return None if runs.empty else runs.iloc[-1]

@@ -1,0 +1,47 @@
+"""The single entry point: ``python -m cg.run [group=option ...]`` runs one configured job and logs it to MLflow.
+
+``python -m cg.run -m method=baseline encoder=vit,rn50`` runs a multirun, one MLflow run per job,
+grouped under a parent run.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+
+from cg.evaluate.results import Evaluation
+from cg.tracking import Tracker, tracked_run
+
+
+def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test") -> None:
+    """Final metrics as ``<prefix>_<name>`` and the per-object tables as artifacts."""
+    tracker.log_metrics({f"{prefix}_{k}": v for k, v in evaluation.metrics.items()})
+    tracker.log_text(evaluation.ranked, f"{prefix}_ranked_rooms.txt")
+    tracker.log_table(evaluation.per_object, f"{prefix}_per_object.csv")
+    tracker.log_table(evaluation.confusion, f"{prefix}_confusion.csv", index=True)
+    if evaluation.notes:
+        tracker.log_text("\n".join(evaluation.notes) + "\n", f"{prefix}_notes.txt")
+
+
+def run(cfg: DictConfig) -> float:
+    """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (what a sweep would optimise)."""
+    hydra_cfg = HydraConfig.get()
+    choices = {k: v for k, v in hydra_cfg.runtime.choices.items() if not k.startswith("hydra") and v is not None}
+    command = " ".join(["python -m cg.run", *hydra_cfg.overrides.task])
+    hydra_dir = Path(hydra_cfg.runtime.output_dir) / hydra_cfg.output_subdir if hydra_cfg.output_subdir else None
+    with tracked_run(cfg, choices, command, hydra_dir) as tracker:
+        evaluation = instantiate(cfg.method.runner)(cfg, tracker)
+        log_evaluation(tracker, evaluation)
+    return evaluation.metrics["mAP"]
+
+
+@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    return run(cfg)
+
+
+if __name__ == "__main__":
+    main()

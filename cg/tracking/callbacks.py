@@ -1,0 +1,39 @@
+"""Hydra callback that groups a multirun's jobs under one MLflow parent run."""
+from __future__ import annotations
+
+import os
+import sys
+
+import mlflow
+from hydra.experimental.callback import Callback
+from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig
+
+from cg.tracking.mlflow_run import PARENT_RUN_ENV, git_commit
+
+
+class ParentRunCallback(Callback):
+    """Opens a parent run when a multirun starts and closes it when the multirun ends.
+
+    Jobs find the parent through an environment variable, which also reaches the worker
+    processes of a parallel launcher (they are started after this hook runs).
+    """
+
+    def __init__(self) -> None:
+        self.run_id: str | None = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        mlflow.set_tracking_uri(config.tracking.uri)
+        client = MlflowClient()
+        experiment = client.get_experiment_by_name(config.tracking.experiment)
+        experiment_id = experiment.experiment_id if experiment else client.create_experiment(config.tracking.experiment)
+        command = "python -m cg.run " + " ".join(sys.argv[1:])
+        tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit()}
+        run = client.create_run(experiment_id, tags=tags, run_name="multirun " + " ".join(sys.argv[1:]))
+        self.run_id = run.info.run_id
+        os.environ[PARENT_RUN_ENV] = self.run_id
+
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        if self.run_id is not None:
+            MlflowClient(tracking_uri=config.tracking.uri).set_terminated(self.run_id, "FINISHED")
+            os.environ.pop(PARENT_RUN_ENV, None)

@@ -1,0 +1,121 @@
+"""Open an MLflow run for one composed config, log everything about it, and close it with the right status.
+
+Runs go through ``MlflowClient`` with explicit run ids, so no process-wide "active run" is involved
+and a failure anywhere marks the run FAILED before the exception travels on.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import mlflow
+import pandas as pd
+from mlflow.entities import Metric, Param
+from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig, OmegaConf
+
+PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
+_BATCH = 100  # MLflow's limit of params per log_batch call
+
+
+class Tracker:
+    """Writes to one MLflow run."""
+
+    def __init__(self, client: MlflowClient, run_id: str):
+        self.client, self.run_id = client, run_id
+
+    def log_metrics(self, values: dict[str, float], step: int | None = None) -> None:
+        metrics = [Metric(k, float(v), mlflow.utils.time.get_current_time_millis(), step or 0) for k, v in values.items()]
+        self.client.log_batch(self.run_id, metrics=metrics)
+
+    def log_params(self, values: dict[str, object]) -> None:
+        params = [Param(k, str(v)[:6000]) for k, v in values.items()]
+        for start in range(0, len(params), _BATCH):
+            self.client.log_batch(self.run_id, params=params[start:start + _BATCH])
+
+    def set_tags(self, values: dict[str, object]) -> None:
+        for key, value in values.items():
+            self.client.set_tag(self.run_id, key, str(value))
+
+    def log_text(self, text: str, path: str) -> None:
+        self.client.log_text(self.run_id, text, path)
+
+    def log_table(self, frame: pd.DataFrame, path: str, index: bool = False) -> None:
+        self.log_text(frame.to_csv(index=index), path)
+
+    def log_figure(self, figure, path: str) -> None:
+        self.client.log_figure(self.run_id, figure, path)
+
+    def log_file(self, path: Path, artifact_dir: str | None = None) -> None:
+        self.client.log_artifact(self.run_id, str(path), artifact_dir)
+
+    def log_dir(self, path: Path, artifact_dir: str) -> None:
+        self.client.log_artifacts(self.run_id, str(path), artifact_dir)
+
+    def artifact_dir(self) -> tempfile.TemporaryDirectory:
+        """A scratch folder for files that are written first and logged after."""
+        return tempfile.TemporaryDirectory(prefix="cg-artifacts-")
+
+
+def flatten(cfg: DictConfig) -> dict[str, object]:
+    """The resolved config as ``{"dotted.key": value}``, lists kept whole."""
+    flat: dict[str, object] = {}
+
+    def walk(node, prefix: str) -> None:
+        for key, value in node.items():
+            name = f"{prefix}{key}"
+            if isinstance(value, dict):
+                walk(value, name + ".")
+            else:
+                flat[name] = value
+
+    walk(OmegaConf.to_container(cfg, resolve=True), "")
+    return flat
+
+
+def git_commit(cwd: Path | None = None) -> str:
+    """The checkout's commit (with ``-dirty`` when it has changes), or ``unknown`` outside git."""
+    try:
+        run = lambda *a: subprocess.run(["git", *a], cwd=cwd, capture_output=True, text=True, check=True).stdout
+        commit = run("rev-parse", "HEAD").strip()
+        return commit + ("-dirty" if run("status", "--porcelain", "--untracked-files=no").strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+@contextmanager
+def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_dir: Path | None = None) -> Iterator[Tracker]:
+    """Start a run for ``cfg``, log its params and config, yield a ``Tracker``, end it FINISHED or FAILED.
+
+    ``choices`` maps each config group to its chosen option (logged as params under the group name).
+    """
+    mlflow.set_tracking_uri(cfg.tracking.uri)
+    client = MlflowClient()
+    experiment = client.get_experiment_by_name(cfg.tracking.experiment)
+    experiment_id = experiment.experiment_id if experiment else client.create_experiment(cfg.tracking.experiment)
+    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job"}
+    if os.environ.get(PARENT_RUN_ENV):
+        tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
+    name = "-".join(choices[g] for g in ("method", "encoder", "arch") if g in choices and _relevant(cfg, g))
+    run = client.create_run(experiment_id, tags=tags, run_name=name or None)
+    tracker = Tracker(client, run.info.run_id)
+    try:
+        tracker.log_params({**flatten(cfg), **choices})
+        tracker.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        if hydra_dir is not None and hydra_dir.is_dir():
+            tracker.log_dir(hydra_dir, "hydra")
+        yield tracker
+    except BaseException:
+        client.set_terminated(run.info.run_id, "FAILED")
+        raise
+    client.set_terminated(run.info.run_id, "FINISHED")
+
+
+def _relevant(cfg: DictConfig, group: str) -> bool:
+    """The run name shows the encoder only for baselines and the arch only for the others."""
+    method = cfg.method.name
+    return group == "method" or (group == "encoder") == (method == "baseline")

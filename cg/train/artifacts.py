@@ -1,0 +1,55 @@
+"""What a training run leaves in MLflow besides metrics: checkpoint, affinity matrix, t-SNE figure."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+import torch  # noqa: E402
+from sklearn.manifold import TSNE  # noqa: E402
+
+
+def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[str], n_objects: int, seed: int = 0):
+    """2-D t-SNE of node embeddings ``(n, D)`` coloured by room ``(n,)``; the last rows are the rooms (stars)."""
+    perplexity = min(30.0, max(2.0, (len(embeddings) - 1) / 3))
+    points = TSNE(2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(embeddings.numpy())
+    figure, axes = plt.subplots(figsize=(8, 7))
+    cmap = plt.get_cmap("tab20")
+    for r, name in enumerate(room_names):
+        mask = (rooms == r).numpy()
+        mask_obj, mask_room = mask.copy(), mask.copy()
+        mask_obj[n_objects:], mask_room[:n_objects] = False, False
+        axes.scatter(*points[mask_obj].T, s=8, color=cmap(r % 20), label=name)
+        axes.scatter(*points[mask_room].T, s=160, marker="*", color=cmap(r % 20), edgecolors="black")
+    axes.set_title("Node embeddings after training (t-SNE); stars are rooms")
+    axes.legend(fontsize=7, markerscale=1.5, loc="best", ncol=2)
+    figure.tight_layout()
+    return figure
+
+
+def log_training_artifacts(tracker, model, graph, setup, objects: torch.Tensor, scores: torch.Tensor, tsne: bool) -> None:
+    """Checkpoint (state dict), test affinity matrix (CSV) and, if asked, the t-SNE PNG."""
+    names = [setup.features.objects[i] for i in objects.tolist()]
+    tracker.log_table(pd.DataFrame(scores.numpy(), index=names, columns=setup.features.room_names),
+                      "test_affinity.csv", index=True)
+    with tracker.artifact_dir() as tmp:
+        path = Path(tmp) / "model.pt"
+        torch.save(model.state_dict(), path)
+        tracker.log_file(path)
+    if tsne:
+        n = len(graph.node_object)
+        embeddings = graph_embeddings(model, graph)
+        rooms = torch.cat([graph.node_room, torch.arange(len(graph.room_nodes))])
+        figure = tsne_figure(embeddings, rooms, setup.features.room_names, n)
+        tracker.log_figure(figure, "tsne.png")
+        plt.close(figure)
+
+
+@torch.no_grad()
+def graph_embeddings(model, graph) -> torch.Tensor:
+    """Embeddings ``(n + R, D)`` of every node of the training graph."""
+    model.eval()
+    return model(graph.data)

@@ -1,0 +1,62 @@
+"""The training loop: one full-graph forward per epoch, a sampled contrastive loss, early stopping on val mAP."""
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+from tqdm.auto import tqdm
+
+from cg.graph.build import KnowledgeGraph
+from cg.sampling import Sampler
+
+
+@dataclass
+class FitResult:
+    best_epoch: int
+    best_val: float
+    epochs_run: int
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, generator) -> float:
+    """One optimisation step; returns the loss."""
+    model.train()
+    optimizer.zero_grad()
+    z = model(graph.data)
+    batch = sampler.sample(generator, z.detach())
+    loss = loss_fn(z[batch.anchor], z[batch.positive], z[batch.negatives], batch.pos_weight)
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"training loss became {loss.item()}; try a larger loss.temperature or a lower train.lr")
+    loss.backward()
+    optimizer.step()
+    return loss.item()
+
+
+def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, cfg,
+        validate: Callable[[torch.nn.Module], float], log: Callable[[dict, int], None], generator) -> FitResult:
+    """Train for ``cfg.epochs`` (stopping after ``cfg.patience`` evaluations without a better val mAP).
+
+    The model ends with the weights of its best validation epoch.
+    """
+    result = FitResult(0, float("-inf"), 0)
+    best_state, stale = copy.deepcopy(model.state_dict()), 0
+    progress = tqdm(range(1, cfg.epochs + 1), desc="train", leave=False, disable=not cfg.progress)
+    for epoch in progress:
+        values = {"train_loss": train_step(model, graph, sampler, loss_fn, optimizer, generator)}
+        if epoch % cfg.eval_every == 0 or epoch == cfg.epochs:
+            values["val_mAP"] = validate(model)
+            progress.set_postfix(loss=f"{values['train_loss']:.3f}", val_mAP=f"{values['val_mAP']:.3f}")
+            if values["val_mAP"] > result.best_val:
+                result.best_val, result.best_epoch, stale = values["val_mAP"], epoch, 0
+                best_state = copy.deepcopy(model.state_dict())
+            else:
+                stale += 1
+        log(values, epoch)
+        result.history.append({"epoch": epoch, **values})
+        result.epochs_run = epoch
+        if stale >= cfg.patience:
+            break
+    model.load_state_dict(best_state)
+    return result

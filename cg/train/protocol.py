@@ -1,0 +1,101 @@
+"""Which object nodes train, validate and test: the ``protocol=`` axis.
+
+``UnseenObjects``: test objects never appear in training (Housekeep's object split, or k folds over
+objects). ``SeenImages``: every object trains, on some of its images; others validate and test
+(the paper's 15:5:10 split of each object's images).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from cg import data
+from cg.features.sources import NodeFeatures
+
+
+@dataclass
+class Split:
+    """Node indices into ``NodeFeatures.x``: ``train`` enter the graph; ``val``/``test`` are queried alone."""
+
+    train: torch.Tensor
+    val: torch.Tensor
+    test: torch.Tensor
+
+    def sizes(self) -> dict[str, int]:
+        return {name: len(getattr(self, name)) for name in ("train", "val", "test")}
+
+
+def _nodes_of(features: NodeFeatures, objects: set[str]) -> torch.Tensor:
+    wanted = torch.tensor([o in objects for o in features.objects])
+    return torch.nonzero(wanted[features.node_object]).flatten()
+
+
+@dataclass
+class UnseenObjects:
+    """Split by object: Housekeep's 110/27/132 split, or fold ``fold`` of ``folds`` (seeded) when folds is set."""
+
+    folds: int | None = None
+    fold: int = 0
+    seed: int = 0
+
+    def __call__(self, features: NodeFeatures) -> Split:
+        groups = self._object_groups(features.objects)
+        split = Split(*(_nodes_of(features, groups[name]) for name in ("train", "val", "test")))
+        empty = [name for name, n in split.sizes().items() if n == 0]
+        if empty:
+            raise ValueError(f"protocol=unseen: no {empty} nodes among the {len(features.objects)} objects of the features")
+        return split
+
+    def _object_groups(self, objects: list[str]) -> dict[str, set[str]]:
+        if self.folds is None:
+            return {name: set(names) for name, names in data.housekeep_split().items()}
+        if not 3 <= self.folds <= len(objects) or not 0 <= self.fold < self.folds:
+            raise ValueError(f"protocol.folds={self.folds}, fold={self.fold}: expected 3 <= folds <= {len(objects)}, 0 <= fold < folds")
+        order = torch.randperm(len(objects), generator=torch.Generator().manual_seed(self.seed))
+        fold_of = torch.empty(len(objects), dtype=torch.long)
+        fold_of[order] = torch.arange(len(objects)) % self.folds
+        val_fold = (self.fold + 1) % self.folds
+        pick = lambda f: {objects[i] for i in torch.nonzero(f).flatten().tolist()}
+        return {"test": pick(fold_of == self.fold), "val": pick(fold_of == val_fold),
+                "train": pick((fold_of != self.fold) & (fold_of != val_fold))}
+
+
+@dataclass
+class SeenImages:
+    """Split each object's images train:val:test (15:5:10 by default), seeded; or follow the released split."""
+
+    ratio: tuple[int, int, int] = (15, 5, 10)
+    seed: int = 0
+    use_released_split: bool = False
+
+    def __call__(self, features: NodeFeatures) -> Split:
+        if int(features.nodes_per_object.max()) < 3:
+            raise ValueError("protocol=seen splits each object's images, but the features have one node per "
+                             "object: use features=images")
+        if self.use_released_split:
+            return self._released(features)
+        generator = torch.Generator().manual_seed(self.seed)
+        parts: list[list[torch.Tensor]] = [[], [], []]
+        for obj in range(len(features.objects)):
+            nodes = torch.nonzero(features.node_object == obj).flatten()
+            nodes = nodes[torch.randperm(len(nodes), generator=generator)]
+            for part, chunk in zip(parts, self._cut(nodes)):
+                part.append(chunk)
+        return Split(*(torch.cat(p).sort().values for p in parts))
+
+    def _cut(self, nodes: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Cut by the ratio, keeping at least one image per part when the object has three or more."""
+        total = sum(self.ratio)
+        n = len(nodes)
+        n_val = max(1, round(n * self.ratio[1] / total)) if n >= 3 else 0
+        n_test = max(1, round(n * self.ratio[2] / total)) if n >= 2 else 0
+        n_train = n - n_val - n_test
+        return nodes[:n_train], nodes[n_train:n_train + n_val], nodes[n_train + n_val:]
+
+    def _released(self, features: NodeFeatures) -> Split:
+        splits = features.node_split
+        if any(s is None for s in splits):
+            raise ValueError("protocol.use_released_split=true needs a store whose images carry a split")
+        pick = lambda name: torch.tensor([i for i, s in enumerate(splits) if s == name], dtype=torch.long)
+        return Split(pick("train"), pick("val"), pick("test"))

@@ -1,0 +1,30 @@
+# The paper's setting. Every ablation axis is a config group; override any of them on the command line:
+#   python -m cg.run arch=rn50 loss=triplet edges=binary sampling.k=32 model=mlp
+defaults:
+  - _self_
+  - paths: default
+  - tracking: default
+  - evaluate: default
+  - method: clipgraphs
+  - encoder: vit       # method=baseline: which fixed scores (Table I, GPT-3, Housekeep)
+  - arch: vit          # CLIP backbone: vit | rn50 | convnext
+  - features: released_text
+  - protocol: unseen
+  - edges: paper
+  - model: gcn
+  - loss: clipgraphs
+  - sampling: room_anchor
+  - train: default
+  - inference: nodes
+  - extract: default
+  - experiment: null
+
+seed: 0
+images: null  # an IRONA-style image folder (<object>/<image>.<ext>), shared by extraction and features=images
+
+hydra:
+  job:
+    chdir: false
+  callbacks:
+    parent_run:
+      _target_: cg.tracking.callbacks.ParentRunCallback

@@ -1,0 +1,5 @@
+# GloVe text embeddings of the object and room names (released files): cosine similarity (Table I)
+name: glove
+source:
+  _target_: cg.evaluate.baselines.TextEmbeddingScores
+  embeddings: glove

@@ -1,0 +1,3 @@
+# MLflow: the embedded sqlite store at the project root unless MLFLOW_TRACKING_URI says otherwise
+uri: ${oc.env:MLFLOW_TRACKING_URI,sqlite:///mlflow.db}
+experiment: clipgraphs

@@ -1,0 +1,8 @@
+# Adam, full-graph steps, early stopping on val mAP
+epochs: 300
+lr: 0.001
+weight_decay: 0.0005
+eval_every: 5
+patience: 10  # evaluations without a better val mAP before stopping
+progress: true
+tsne: true

@@ -1,0 +1,148 @@
+"""Sampler invariants, determinism and construction errors."""
+from __future__ import annotations
+
+import pytest
+import torch
+
+from cg.sampling import SAMPLERS, Batch, HardNegativeSampler, ObjectAnchorSampler, RoomAnchorSampler, random_subset
+
+# 20 training nodes (even ids 0..38; odd ids are non-training nodes) over rooms 0..2; room 3 has none
+TRAIN_NODES = torch.arange(0, 40, 2)
+TRAIN_ROOM = torch.tensor([0] * 8 + [1] * 7 + [2] * 5)[torch.randperm(20, generator=torch.Generator().manual_seed(3))]
+ROOM_NODES = torch.tensor([40, 41, 42, 43])
+POS_WEIGHT = torch.linspace(0.1, 0.9, 20)
+ROOM_OF = {int(n): int(r) for n, r in zip(TRAIN_NODES, TRAIN_ROOM)}
+WEIGHT_OF = {int(n): float(w) for n, w in zip(TRAIN_NODES, POS_WEIGHT)}
+
+
+def _make(cls: type, **kwargs):
+    return cls(ROOM_NODES, TRAIN_NODES, TRAIN_ROOM, POS_WEIGHT, **kwargs)
+
+
+def _gen(seed: int = 0) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+def _embeddings() -> torch.Tensor:
+    return torch.randn(44, 8, generator=_gen(9))
+
+
+def _check_shapes(batch: Batch, b: int, k: int) -> None:
+    assert batch.anchor.shape == batch.positive.shape == batch.pos_weight.shape == (b,)
+    assert batch.negatives.shape == (b, k)
+    assert batch.anchor.dtype == batch.positive.dtype == batch.negatives.dtype == torch.long
+    assert batch.pos_weight.dtype == torch.float32
+    assert all(len(set(row)) == k for row in batch.negatives.tolist())
+
+
+def _check_room_anchor(batch: Batch) -> None:
+    rooms = ROOM_NODES.tolist()
+    for anchor, positive, negatives, weight in zip(
+        batch.anchor.tolist(), batch.positive.tolist(), batch.negatives.tolist(), batch.pos_weight.tolist()
+    ):
+        room = rooms.index(anchor)
+        assert room != 3  # no training node there
+        assert ROOM_OF[positive] == room and weight == pytest.approx(WEIGHT_OF[positive])
+        assert all(n in ROOM_OF and ROOM_OF[n] != room for n in negatives)
+
+
+def test_room_anchor_invariants() -> None:
+    batch = _make(RoomAnchorSampler, k=5, batch_size=64).sample(_gen())
+    _check_shapes(batch, 64, 5)
+    _check_room_anchor(batch)
+    assert set(batch.anchor.tolist()) == {40, 41, 42}
+
+
+def test_room_anchor_max_k_takes_every_outside_node() -> None:
+    batch = _make(RoomAnchorSampler, k=12, batch_size=32).sample(_gen())
+    _check_room_anchor(batch)
+    room0 = batch.anchor == 40
+    assert room0.any()
+    outside0 = {n for n, r in ROOM_OF.items() if r != 0}
+    assert all(set(row) == outside0 for row in batch.negatives[room0].tolist())
+
+
+def test_object_anchor_invariants() -> None:
+    batch = _make(ObjectAnchorSampler, k=2, batch_size=64).sample(_gen())
+    _check_shapes(batch, 64, 2)
+    for anchor, positive, negatives, weight in zip(
+        batch.anchor.tolist(), batch.positive.tolist(), batch.negatives.tolist(), batch.pos_weight.tolist()
+    ):
+        assert positive == int(ROOM_NODES[ROOM_OF[anchor]]) and weight == pytest.approx(WEIGHT_OF[anchor])
+        assert set(negatives) <= set(ROOM_NODES.tolist()) - {positive}
+    full = _make(ObjectAnchorSampler, k=3, batch_size=8).sample(_gen())
+    for positive, negatives in zip(full.positive.tolist(), full.negatives.tolist()):
+        assert set(negatives) == set(ROOM_NODES.tolist()) - {positive}
+
+
+def test_hard_negative_picks_most_similar_outside_nodes() -> None:
+    emb = _embeddings()
+    # with the pool covering every training node, the choice is the exact top-k outside the room
+    batch = _make(HardNegativeSampler, k=4, batch_size=16, pool=20).sample(_gen(), emb)
+    _check_shapes(batch, 16, 4)
+    _check_room_anchor(batch)
+    sim = torch.nn.functional.cosine_similarity(emb[:, None], emb[None], dim=-1)
+    for anchor, negatives in zip(batch.anchor.tolist(), batch.negatives.tolist()):
+        room = ROOM_NODES.tolist().index(anchor)
+        outside = [n for n, r in ROOM_OF.items() if r != room]
+        best = sorted(outside, key=lambda n: -float(sim[anchor, n]))[:4]
+        assert set(negatives) == set(best)
+
+
+def test_hard_negative_small_pool_and_no_grad() -> None:
+    emb = _embeddings().requires_grad_()
+    batch = _make(HardNegativeSampler, k=3, batch_size=32, pool=6).sample(_gen(), emb)
+    _check_shapes(batch, 32, 3)
+    _check_room_anchor(batch)
+    assert emb.grad is None and not batch.negatives.requires_grad
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs"),
+    [
+        (RoomAnchorSampler, {"k": 5, "batch_size": 16}),
+        (ObjectAnchorSampler, {"k": 2, "batch_size": 16}),
+        (HardNegativeSampler, {"k": 3, "batch_size": 16, "pool": 8}),
+    ],
+)
+def test_deterministic_per_seed(cls: type, kwargs: dict) -> None:
+    sampler = _make(cls, **kwargs)
+    first, again, other = (sampler.sample(_gen(seed), _embeddings()) for seed in (0, 0, 1))
+    for field in ("anchor", "positive", "negatives", "pos_weight"):
+        assert torch.equal(getattr(first, field), getattr(again, field))
+    assert not all(torch.equal(getattr(first, f), getattr(other, f)) for f in ("anchor", "positive", "negatives"))
+
+
+def test_k_too_large_errors() -> None:
+    # room 0 holds 8 of 20 training nodes, so only 12 lie outside it
+    with pytest.raises(ValueError, match=r"\{0: 12\}"):
+        _make(RoomAnchorSampler, k=13, batch_size=4)
+    with pytest.raises(ValueError, match="only 3 rooms"):
+        _make(ObjectAnchorSampler, k=4, batch_size=4)
+    with pytest.raises(ValueError, match="pool"):
+        _make(HardNegativeSampler, k=4, batch_size=4, pool=3)
+    with pytest.raises(ValueError, match="embeddings"):
+        _make(HardNegativeSampler, k=4, batch_size=4, pool=8).sample(_gen())
+
+
+def test_input_validation() -> None:
+    with pytest.raises(ValueError, match="overlap"):
+        RoomAnchorSampler(torch.tensor([0, 41, 42, 43]), TRAIN_NODES, TRAIN_ROOM, POS_WEIGHT, k=2, batch_size=2)
+    with pytest.raises(ValueError, match="train_node_room"):
+        RoomAnchorSampler(ROOM_NODES, TRAIN_NODES, TRAIN_ROOM + 4, POS_WEIGHT, k=2, batch_size=2)
+    with pytest.raises(ValueError, match="pos_weight_of"):
+        RoomAnchorSampler(ROOM_NODES, TRAIN_NODES, TRAIN_ROOM, POS_WEIGHT[:3], k=2, batch_size=2)
+    with pytest.raises(ValueError, match="batch_size"):
+        _make(RoomAnchorSampler, k=2, batch_size=0)
+
+
+def test_random_subset_is_uniform_over_allowed() -> None:
+    allowed = torch.tensor([[True, False, True, True, False]]).expand(6000, 5)
+    picks = random_subset(allowed, 2, _gen())
+    counts = torch.bincount(picks.flatten(), minlength=5)
+    assert counts[1] == counts[4] == 0
+    assert ((counts[[0, 2, 3]] - 4000).abs() < 200).all()  # each allowed column is in 2/3 of the rows
+
+
+def test_registry_names() -> None:
+    assert set(SAMPLERS) == {"room_anchor", "object_anchor", "hard_negative"}
