@@ -43,7 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m cg.data", description="Fetch and verify the cg data files.")
     commands = parser.add_subparsers(dest="command", required=True)
     fetch_cmd = commands.add_parser("fetch", help="copy/download the manifest files into the cache, verified")
-    fetch_cmd.add_argument("--source", help=f"directory or http/https/file base URL (default: ${SOURCE_ENV}, else pinned URLs)")
+    fetch_cmd.add_argument(
+        "--source", help=f"directory or http/https/file base URL (default: ${SOURCE_ENV}, else the pinned URLs)"
+    )
     fetch_cmd.add_argument("--quiet", action="store_true", help="no progress bar")
     verify_cmd = commands.add_parser("verify", help="check the cached files against the manifest")
     for command in (fetch_cmd, verify_cmd):

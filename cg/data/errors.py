@@ -1,7 +1,11 @@
-"""The one exception type of ``cg.data``."""
+"""The one exception type of ``cg.data``, and the refetch advice its messages give."""
 from __future__ import annotations
 
-REFETCH_HINT = "refetch with `python -m cg.data fetch [--source DIR|URL]`"
+
+def refetch_hint(large: bool = False) -> str:
+    """How to refetch; large files are fetched only with ``--include-large``."""
+    flag = " --include-large" if large else ""
+    return f"refetch with `python -m cg.data fetch{flag} [--source DIR|URL]`"
 
 
 class DataError(Exception):

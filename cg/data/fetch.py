@@ -22,7 +22,7 @@ from typing import BinaryIO
 
 from tqdm import tqdm
 
-from cg.data.errors import REFETCH_HINT, DataError
+from cg.data.errors import DataError, refetch_hint
 from cg.data.manifest import ManifestEntry, find_entry, load_manifest
 from cg.data.paths import cached_path, check_source, resolve_source, source_location
 
@@ -94,7 +94,9 @@ def require(
         return target
     problem = _mismatch(target, entry)
     if problem is not None:
-        raise DataError(f"{entry.path}: cached file {target} does not match the manifest: {problem}; {REFETCH_HINT}")
+        raise DataError(
+            f"{entry.path}: cached file {target} does not match the manifest: {problem}; {refetch_hint(entry.large)}"
+        )
     return target
 
 
@@ -115,7 +117,8 @@ def verify(
         else:
             problems.append(f"{entry.path}: {problem} ({target})")
     if problems:
-        raise DataError(f"{len(problems)} of {len(entries)} cached files are missing or bad:\n" + "\n".join(problems) + f"\n{REFETCH_HINT}")
+        summary = f"{len(problems)} of {len(entries)} cached files are missing or bad:"
+        raise DataError("\n".join([summary, *problems, refetch_hint(include_large)]))
     return good
 
 
@@ -176,7 +179,7 @@ def _download(entry: ManifestEntry, source: str | None, target: Path) -> None:
         if problem is not None:
             raise DataError(
                 f"{entry.path}: the copy read from {location} does not match the manifest: {problem}; "
-                f"the cache was left unchanged. Check the source, then {REFETCH_HINT}"
+                f"the cache was left unchanged. Check the source, then {refetch_hint(entry.large)}"
             )
         os.replace(tmp, target)
     finally:
@@ -188,7 +191,9 @@ def _copy(entry: ManifestEntry, location: str | Path, out: BinaryIO) -> None:
         with _open(location) as src:
             _copy_limited(src, out, entry)
     except (OSError, http.client.HTTPException) as error:
-        raise DataError(f"{entry.path}: could not read {location}: {error}; check the source, then {REFETCH_HINT}") from error
+        raise DataError(
+            f"{entry.path}: could not read {location}: {error}; check the source, then {refetch_hint(entry.large)}"
+        ) from error
 
 
 def _open(location: str | Path) -> BinaryIO:

@@ -65,7 +65,9 @@ def parse_gpt_rankings(text: str, objects: list[str], rooms: list[str]) -> GptPr
     return GptPredictions({name: found[name] for name in objects if name in found}, repairs)
 
 
-def _repair_ranking(tail: str, room_names: dict[str, str], rooms: list[str], where: str, repairs: list[str]) -> list[str]:
+def _repair_ranking(
+    tail: str, room_names: dict[str, str], rooms: list[str], where: str, repairs: list[str]
+) -> list[str]:
     first_position: dict[str, int] = {}
     for position, raw in enumerate(tail.split(","), start=1):
         room = room_names.get(normalise_name(raw))

@@ -54,7 +54,8 @@ class HousekeepScores:
 
 def housekeep_annotations() -> HousekeepAnnotations:
     """Load ``amt_data/data.npy`` (dict ``ranks``, ``objects``, ``room_receptacles``) via the safe unpickler."""
-    raw = _fields(load_pickled_npy(require(ANNOTATIONS_FILE)), ANNOTATIONS_FILE, ("ranks", "objects", "room_receptacles"))
+    raw = load_pickled_npy(require(ANNOTATIONS_FILE))
+    raw = _fields(raw, ANNOTATIONS_FILE, ("ranks", "objects", "room_receptacles"))
     room_of = {normalise_name(room): room for room in loaders.rooms()}
     receptacles = [_receptacle(str(item), room_of) for item in raw["room_receptacles"]]
     names = [str(name) for name in raw["objects"]]
@@ -99,7 +100,9 @@ def housekeep_scores(name: str) -> HousekeepScores:
     file_rooms = [str(item) for item in raw["rooms"]]
     scores = np.asarray(raw["scores"], dtype=np.float64)
     if scores.shape != (len(file_objects), len(file_rooms)):
-        raise DataError(f"{rel_path}: field 'scores' has shape {scores.shape}, expected ({len(file_objects)}, {len(file_rooms)})")
+        raise DataError(
+            f"{rel_path}: field 'scores' has shape {scores.shape}, expected ({len(file_objects)}, {len(file_rooms)})"
+        )
     rows = _order(file_objects, loaders.objects(), rel_path, "objects")
     canonical_rooms = loaders.rooms()
     columns = _order(file_rooms, canonical_rooms, rel_path, "rooms", allow_extra=True)
@@ -118,7 +121,9 @@ def _fields(raw: Any, where: str, keys: Sequence[str]) -> Mapping[str, Any]:
 def _receptacle(item: str, room_of: Mapping[str, str]) -> tuple[str, str]:
     room, bar, receptacle = item.partition("|")
     if not bar or normalise_name(room) not in room_of:
-        raise DataError(f"{ANNOTATIONS_FILE}: room_receptacles entry {item!r} is not 'room|receptacle' with a room of rooms()")
+        raise DataError(
+            f"{ANNOTATIONS_FILE}: room_receptacles entry {item!r} is not 'room|receptacle' with a room of rooms()"
+        )
     return room_of[normalise_name(room)], receptacle
 
 

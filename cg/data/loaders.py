@@ -62,15 +62,21 @@ def ground_truth() -> dict[str, str]:
         if room not in known_rooms:
             raise DataError(f"{GROUND_TRUTH_FILE}: room {room!r} is not in {ROOMS_FILE}")
         if not isinstance(members, list):
-            raise DataError(f"{GROUND_TRUTH_FILE}: room {room!r} maps to a {type(members).__name__}, expected a list of objects")
+            raise DataError(
+                f"{GROUND_TRUTH_FILE}: room {room!r} maps to a {type(members).__name__}, expected a list of objects"
+            )
         for name in members:
             if name in room_of:
-                raise DataError(f"{GROUND_TRUTH_FILE}: object {name!r} is in rooms {room_of[name]!r} and {room!r}, expected one")
+                raise DataError(
+                    f"{GROUND_TRUTH_FILE}: object {name!r} is in rooms {room_of[name]!r} and {room!r}, expected one"
+                )
             room_of[str(name)] = str(room)
     unknown = sorted(set(room_of) - set(known_objects))
     missing = [name for name in known_objects if name not in room_of]
     if unknown or missing:
-        raise DataError(f"{GROUND_TRUTH_FILE}: objects not in {OBJECTS_FILE}: {unknown}; objects with no room: {missing}")
+        raise DataError(
+            f"{GROUND_TRUTH_FILE}: objects not in {OBJECTS_FILE}: {unknown}; objects with no room: {missing}"
+        )
     return {name: room_of[name] for name in known_objects}
 
 
@@ -112,10 +118,14 @@ def image_keys() -> list[tuple[str, str, str, str]]:
     """``(category, object, split, image_name)`` of each IRONA test image (2,675), in file order."""
     raw = json.loads(require(KEYS_FILE).read_text(encoding="utf-8"))
     if not isinstance(raw, list):
-        raise DataError(f"{KEYS_FILE}: expected a list of [category, object, split, image_name], found {type(raw).__name__}")
+        raise DataError(
+            f"{KEYS_FILE}: expected a list of [category, object, split, image_name], found {type(raw).__name__}"
+        )
     for index, row in enumerate(raw):
         if not (isinstance(row, list) and len(row) == 4 and all(isinstance(x, str) for x in row)):
-            raise DataError(f"{KEYS_FILE}: row {index} is {row!r}, expected 4 strings [category, object, split, image_name]")
+            raise DataError(
+                f"{KEYS_FILE}: row {index} is {row!r}, expected 4 strings [category, object, split, image_name]"
+            )
     return [tuple(row) for row in raw]
 
 

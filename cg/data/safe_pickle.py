@@ -28,7 +28,13 @@ except ImportError:  # numpy < 2 has no numpy._core
 
 def _storage_from_bytes(data: bytes) -> torch.storage.TypedStorage:
     """Safe stand-in for ``torch.storage._load_from_bytes``, which calls ``torch.load(weights_only=False)``."""
-    storage = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    try:
+        storage = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        # torch's message is long and suggests weights_only=False; keep only the refused global.
+        lines = str(error).splitlines()
+        detail = next((line.strip() for line in lines if "WeightsUnpickler error" in line), lines[0] if lines else "")
+        raise pickle.UnpicklingError(f"torch storage refused by torch.load(weights_only=True): {detail.split('. ')[0]}") from None
     if not isinstance(storage, torch.storage.TypedStorage):
         raise pickle.UnpicklingError(f"torch storage bytes held a {type(storage).__name__}, expected a storage")
     return storage
@@ -50,6 +56,7 @@ _NUMPY = {
 ALLOWED_GLOBALS: dict[tuple[str, str], Any] = {
     ("numpy", "ndarray"): np.ndarray,
     ("numpy", "dtype"): np.dtype,
+    # numpy >= 2 pickles name numpy._core, older ones numpy.core.
     **{(module, name): obj for module in ("numpy.core.multiarray", "numpy._core.multiarray") for name, obj in _NUMPY.items()},
     **{("builtins", t.__name__): t for t in (dict, list, set, frozenset, tuple, bytearray, complex)},
     ("collections", "OrderedDict"): OrderedDict,

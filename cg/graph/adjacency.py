@@ -67,7 +67,10 @@ def gcn_normalized_adjacency(
     inv_sqrt.masked_fill_(torch.isinf(inv_sqrt), 0.0)
     norm = inv_sqrt[source] * edge_weight * inv_sqrt[target]
     # Row = receiving node, so that adj @ h aggregates into the target like message passing.
-    coo = torch.sparse_coo_tensor(torch.stack([target, source]), norm, (num_nodes, num_nodes))
+    # Indices were range-checked above; invariant checks would only repeat that.
+    coo = torch.sparse_coo_tensor(
+        torch.stack([target, source]), norm, (num_nodes, num_nodes), check_invariants=False
+    )
     return coo.coalesce().to_sparse_csr()
 
 

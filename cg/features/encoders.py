@@ -1,0 +1,208 @@
+"""Loading an open_clip model (hub tag, local state-dict file, or random init) and encoding with it."""
+from __future__ import annotations
+
+import hashlib
+import logging
+import re
+from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import open_clip
+import torch
+import torch.nn.functional as F
+
+from cg.features.errors import FeatureError
+
+log = logging.getLogger(__name__)
+
+PRECISIONS = ("auto", "fp32", "fp16", "bf16")
+AUTOCAST_DTYPES = {"fp16": torch.float16, "bf16": torch.bfloat16}
+NAME_OVERRIDES = {"childs_room": "child's room"}  # names whose plain underscore-to-space form reads wrong
+SCHEMAS = ("hf-hub:", "local-dir:")  # open_clip model names that are not in its built-in list
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+_HUB_HINT = ("a tag needs the hub (open_clip downloads its weights from Hugging Face); without network "
+             "pass arch.weights=/path/to/file (an open_clip state dict) instead")
+
+
+@dataclass(frozen=True)
+class EncoderSpec:
+    """Which model to load and how to run it.
+
+    ``weights`` (a local open_clip state dict) wins over ``pretrained`` (a hub tag); neither means a
+    random init seeded by ``seed``. ``image_size`` overrides the model's input resolution (tests and
+    demos: pretrained weights expect their own). ``device``: auto/cpu/cuda[:N]; ``precision``: auto
+    (fp16 on GPU, fp32 on CPU), fp32, fp16 or bf16 (autocast).
+    """
+
+    model: str
+    pretrained: str | None = None
+    weights: str | None = None
+    image_size: int | None = None
+    seed: int = 0
+    device: str = "auto"
+    precision: str = "auto"
+
+
+@dataclass
+class ClipEncoder:
+    """A loaded model in eval mode with its image preprocessing, tokenizer and provenance."""
+
+    model: torch.nn.Module
+    preprocess: Callable[[Any], torch.Tensor]
+    tokenizer: Callable[[list[str]], torch.Tensor]
+    device: torch.device
+    precision: str
+    weights_id: str
+    spec: EncoderSpec
+
+    @property
+    def key(self) -> str:
+        """Filesystem-safe id of everything that changes the features: model, weights, precision, size."""
+        return f"{store_stem(self.spec.model, self.weights_id, self.spec.image_size)}__{self.precision}"
+
+    def meta(self) -> dict[str, Any]:
+        """Provenance recorded in the store."""
+        return {"model": self.spec.model, "pretrained": None if self.spec.weights else self.spec.pretrained,
+                "weights": self.spec.weights, "weights_id": self.weights_id, "image_size": self.spec.image_size,
+                "precision": self.precision, "random_init": self.weights_id.startswith("random-init"),
+                "open_clip": open_clip.__version__}
+
+    def encode_images(self, batch: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) preprocessed images -> (B, d) float32 unit rows on the CPU."""
+        with torch.inference_mode(), self._autocast():
+            features = self.model.encode_image(batch.to(self.device))
+        return F.normalize(features.float(), dim=-1).cpu()
+
+    def encode_texts(self, names: list[str], templates: list[str], batch_size: int) -> torch.Tensor:
+        """(N, d) float32 unit rows: per name, the mean of its unit prompt embeddings, renormalised."""
+        prompts = [template.format(render_name(name)) for name in names for template in templates]
+        rows = []
+        for start in range(0, len(prompts), batch_size):
+            tokens = self.tokenizer(prompts[start:start + batch_size]).to(self.device)
+            with torch.inference_mode(), self._autocast():
+                rows.append(F.normalize(self.model.encode_text(tokens).float(), dim=-1).cpu())
+        per_prompt = torch.cat(rows).view(len(names), len(templates), -1)
+        return F.normalize(per_prompt.mean(dim=1), dim=-1)
+
+    def _autocast(self) -> AbstractContextManager:
+        dtype = AUTOCAST_DTYPES.get(self.precision)
+        return torch.autocast(self.device.type, dtype=dtype) if dtype else nullcontext()
+
+
+def render_name(name: str) -> str:
+    """How a CLIPGraphs name reads in a prompt: 'childs_room' -> "child's room", 'alarm_clock' -> 'alarm clock'."""
+    return NAME_OVERRIDES.get(name, name.replace("_", " "))
+
+
+def load_encoder(spec: EncoderSpec) -> ClipEncoder:
+    """Build the model of ``spec``; any failure raises one FeatureError saying what to do."""
+    device = _device(spec.device)
+    precision = _precision(spec.precision, device)
+    pretrained = None if spec.weights else spec.pretrained
+    _check_names(spec.model, pretrained)
+    model, preprocess = _create(spec.model, pretrained, spec.image_size, spec.seed)
+    if spec.weights:
+        load_weights_file(model, Path(spec.weights))
+    elif not pretrained:
+        log.warning("%s has no pretrained tag and no weights file: random init (seed %d), features are noise",
+                    spec.model, spec.seed)
+    model.to(device).eval()
+    tokenizer = open_clip.get_tokenizer(spec.model)
+    return ClipEncoder(model, preprocess, tokenizer, device, precision, weights_id(spec), spec)
+
+
+def weights_id(spec: EncoderSpec) -> str:
+    """'sha256-<16 hex>' of the weights file, else the pretrained tag, else 'random-init-seed<seed>'."""
+    if spec.weights:
+        path = Path(spec.weights)
+        if not path.is_file():
+            raise FeatureError(f"arch.weights={path}: no such file")
+        return f"sha256-{_file_sha256(path)[:16]}"
+    return spec.pretrained or f"random-init-seed{spec.seed}"
+
+
+def store_stem(model: str, weights: str, image_size: int | None = None) -> str:
+    """Filesystem-safe '<model>__<weights id>[__px<size>]': the name of a (model, weights) store."""
+    size = f"__px{image_size}" if image_size else ""
+    return _UNSAFE.sub("-", f"{model}__{weights}{size}")
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        device = torch.device(name)
+    except RuntimeError as err:
+        raise FeatureError(f"extract.device={name!r}: expected auto, cpu or cuda[:N] ({err})") from err
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise FeatureError(f"extract.device={name!r}: no CUDA device here; use extract.device=auto or cpu")
+    return device
+
+
+def _precision(name: str, device: torch.device) -> str:
+    if name not in PRECISIONS:
+        raise FeatureError(f"extract.precision={name!r}: expected one of {PRECISIONS}")
+    if name == "auto":
+        return "fp16" if device.type == "cuda" else "fp32"
+    if name == "fp16" and device.type != "cuda":
+        raise FeatureError("extract.precision=fp16 needs a CUDA device; use fp32 or bf16 on the CPU")
+    return name
+
+
+def _check_names(model: str, pretrained: str | None) -> None:
+    """Refuse unknown models and tags before open_clip tries (and retries) the network for them."""
+    if not model.startswith(SCHEMAS) and model not in open_clip.list_models():
+        raise FeatureError(f"arch.model={model!r} is not an open_clip model (see open_clip.list_models())")
+    if pretrained and not model.startswith(SCHEMAS) and not open_clip.get_pretrained_cfg(model, pretrained):
+        tags = open_clip.list_pretrained_tags_by_model(model)
+        raise FeatureError(f"arch.pretrained={pretrained!r} is not an open_clip tag for {model} (valid: {tags}); "
+                           f"{_HUB_HINT}")
+
+
+
+def _create(model: str, pretrained: str | None, image_size: int | None, seed: int) -> tuple[torch.nn.Module, Any]:
+    # A private RNG keeps a random init reproducible without reseeding the caller's generator.
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        try:
+            built, _, preprocess = open_clip.create_model_and_transforms(
+                model, pretrained=pretrained, force_image_size=image_size)
+        except (RuntimeError, OSError, ValueError) as err:
+            if pretrained:
+                raise FeatureError(f"arch.pretrained={pretrained!r} for {model}: could not load ({err}); "
+                                   f"{_HUB_HINT}") from err
+            raise FeatureError(f"arch.model={model!r}: open_clip could not build it ({err})") from err
+    return built, preprocess
+
+
+def load_weights_file(model: torch.nn.Module, path: Path) -> None:
+    """Load a state dict saved with torch.save into ``model``, refusing anything but tensors (no code runs)."""
+    if not path.is_file():
+        raise FeatureError(f"arch.weights={path}: no such file")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch.load raises many types for bad or unsafe files
+        raise FeatureError(f"arch.weights={path}: not a tensors-only state dict ({type(err).__name__}: {err})") from err
+    if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
+        state = state["state_dict"]  # open_clip training checkpoints wrap the weights
+    if not isinstance(state, dict):
+        raise FeatureError(f"arch.weights={path}: holds a {type(state).__name__}, expected a state dict")
+    state = {key.removeprefix("module."): value for key, value in state.items()}
+    try:
+        result = model.load_state_dict(state, strict=False)
+    except RuntimeError as err:
+        raise FeatureError(f"arch.weights={path}: tensor shapes do not fit the model ({err})") from err
+    if result.missing_keys or result.unexpected_keys:
+        raise FeatureError(f"arch.weights={path}: does not fit the model: {len(result.missing_keys)} missing keys "
+                           f"{result.missing_keys[:3]}, {len(result.unexpected_keys)} unexpected "
+                           f"{result.unexpected_keys[:3]}")
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()

@@ -1,0 +1,165 @@
+"""fetch / require / verify: sources, idempotence, and bad files at the source or in the cache."""
+from __future__ import annotations
+
+import importlib
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from conftest import SmallMirror
+
+from cg.data import DataError, fetch, load_manifest, require, verify
+
+ROOMS = "clipgraphs/rooms.txt"
+OBJECTS = "clipgraphs/objects.txt"
+# The package re-exports the function fetch(), which shadows the submodule's attribute name.
+fetch_module = importlib.import_module("cg.data.fetch")
+
+
+def flip_byte(path: Path, offset: int = 10) -> None:
+    """Change one byte in place, keeping the size."""
+    data = bytearray(path.read_bytes())
+    data[offset] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def snapshot(root: Path) -> dict[str, tuple[bytes, int]]:
+    """Bytes and mtime of every file under ``root``, by relative path."""
+    return {str(p.relative_to(root)): (p.read_bytes(), p.stat().st_mtime_ns) for p in root.rglob("*") if p.is_file()}
+
+
+def test_fetch_from_mirror_env_then_idempotent(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, data_mirror: Path) -> None:
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("CG_DATA_SOURCE", str(data_mirror))
+    monkeypatch.setenv("CG_DATA_DIR", str(cache))
+    written = fetch(progress=False)
+    expected = [cache / e.path for e in load_manifest() if not e.large]
+    assert written == expected and len(written) == 25
+    before = snapshot(cache)
+    # An empty source proves the second run reads nothing: every file is already verified.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert fetch(source=empty, progress=False) == []
+    assert snapshot(cache) == before
+    assert verify() == expected
+
+
+def test_fetch_over_http(http_server: Callable[[Path], str], tmp_path: Path, data_mirror: Path) -> None:
+    base = http_server(data_mirror)
+    written = fetch(source=base, dest=tmp_path / "cache", progress=False)
+    assert len(written) == 25
+    assert verify(dest=tmp_path / "cache") == written
+
+
+def test_fetch_from_file_url(small_mirror: SmallMirror, tmp_path: Path) -> None:
+    written = fetch(source=small_mirror.root.as_uri(), dest=tmp_path / "cache", manifest=small_mirror.manifest, progress=False)
+    assert [p.relative_to(tmp_path / "cache").as_posix() for p in written] == [e.path for e in small_mirror.manifest]
+
+
+def _break(path: Path, how: str) -> None:
+    if how == "flip":
+        flip_byte(path)
+    elif how == "truncate":
+        path.write_bytes(path.read_bytes()[:-7])
+    else:
+        path.unlink()
+
+
+@pytest.mark.parametrize("transport", ["dir", "http"])
+@pytest.mark.parametrize("how", ["flip", "truncate", "missing"])
+def test_bad_source_file_raises_and_leaves_cache_unharmed(
+    small_mirror: SmallMirror, tmp_path: Path, http_server: Callable[[Path], str], how: str, transport: str
+) -> None:
+    cache = tmp_path / "cache"
+    fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    (cache / ROOMS).unlink()
+    before = snapshot(cache)
+    _break(small_mirror.file(ROOMS), how)
+    source = small_mirror.root if transport == "dir" else http_server(small_mirror.root)
+    with pytest.raises(DataError) as info:
+        fetch(source=source, dest=cache, manifest=small_mirror.manifest, progress=False)
+    message = str(info.value)
+    assert ROOMS in message and "python -m cg.data fetch" in message
+    if how != "missing":
+        assert "expected 178 bytes, git blob e5bd97e5b40f15d71c8b09b689ea94820f0bc070" in message
+    assert snapshot(cache) == before  # no partial rooms.txt, no temp file, other files untouched
+    with pytest.raises(DataError, match=ROOMS):
+        require(ROOMS, source=source, dest=cache, manifest=small_mirror.manifest)
+    assert snapshot(cache) == before
+
+
+def test_bad_download_does_not_replace_cached_file(small_mirror: SmallMirror, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    flip_byte(cache / ROOMS, offset=3)  # stale cache entry: fetch will try to replace it
+    small_mirror.file(ROOMS).write_bytes(small_mirror.file(ROOMS).read_bytes()[:50])
+    before = snapshot(cache)
+    with pytest.raises(DataError, match="found 50 bytes"):
+        fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    assert snapshot(cache) == before
+
+
+def test_fetch_replaces_a_tampered_cached_file(small_mirror: SmallMirror, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    flip_byte(cache / OBJECTS)
+    assert fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False) == [cache / OBJECTS]
+    assert len(verify(dest=cache, manifest=small_mirror.manifest)) == 3
+
+
+def test_require_refuses_a_tampered_cached_file(small_mirror: SmallMirror, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    flip_byte(cache / OBJECTS)
+    tampered = (cache / OBJECTS).read_bytes()
+    with pytest.raises(DataError) as info:
+        require(OBJECTS, source=small_mirror.root, dest=cache, manifest=small_mirror.manifest)
+    assert OBJECTS in str(info.value) and "expected 3199 bytes" in str(info.value) and "found 3199 bytes" in str(info.value)
+    assert (cache / OBJECTS).read_bytes() == tampered  # reported, not silently repaired or deleted
+    assert require(ROOMS, dest=cache, manifest=small_mirror.manifest) == cache / ROOMS
+    with pytest.raises(DataError, match=f"(?s)1 of 3 cached files.*{OBJECTS}"):
+        verify(dest=cache, manifest=small_mirror.manifest)
+
+
+def test_memoised_verification_still_sees_tampering(
+    monkeypatch: pytest.MonkeyPatch, small_mirror: SmallMirror, tmp_path: Path
+) -> None:
+    monkeypatch.setattr(fetch_module, "_RACY_NS", 0)  # memoise even fresh files
+    cache = tmp_path / "cache"
+    fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    assert require(OBJECTS, dest=cache, manifest=small_mirror.manifest) == cache / OBJECTS
+    stat = (cache / OBJECTS).stat()
+    time.sleep(0.05)  # past the coarse kernel clock tick, so ctime moves
+    flip_byte(cache / OBJECTS)
+    # Same size and mtime: only the inode change time tells the memo the file changed.
+    os.utime(cache / OBJECTS, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    with pytest.raises(DataError, match=OBJECTS):
+        require(OBJECTS, dest=cache, manifest=small_mirror.manifest)
+
+
+def test_require_fetches_only_the_missing_file(monkeypatch: pytest.MonkeyPatch, small_mirror: SmallMirror, tmp_path: Path) -> None:
+    monkeypatch.setenv("CG_DATA_SOURCE", str(small_mirror.root))
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("CG_DATA_DIR", str(cache))
+    assert require(ROOMS, manifest=small_mirror.manifest) == cache / ROOMS
+    assert sorted(snapshot(cache)) == [ROOMS]
+
+
+def test_require_unknown_path(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="not in the data manifest"):
+        require("clipgraphs/nope.txt", source=tmp_path)
+
+
+def test_large_files_only_on_request(tmp_path: Path, data_mirror: Path) -> None:
+    cache = tmp_path / "cache"
+    with pytest.raises(DataError, match="3 of 28 files failed") as info:
+        fetch(source=data_mirror, dest=cache, include_large=True, progress=False)
+    assert "val27_clip_ViT-H_14_features.npy" in str(info.value) and "--include-large" in str(info.value)
+    assert len(verify(dest=cache)) == 25  # the other files were still placed
+
+
+def test_bad_source_string(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="neither a directory nor"):
+        fetch(source=str(tmp_path / "absent"), dest=tmp_path / "cache", progress=False)

@@ -1,0 +1,62 @@
+"""Housekeep loaders against the mirror: orders, names and dropped rooms."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cg.data import (
+    SCORE_NAMES,
+    DataError,
+    housekeep_annotations,
+    housekeep_scores,
+    housekeep_split,
+    load_pickled_npy,
+    objects,
+    rooms,
+)
+import cg.data.housekeep as housekeep
+
+
+def test_annotations(data_env: Path) -> None:
+    annotations = housekeep_annotations()
+    assert annotations.ranks.shape == (128, 269, 10) and annotations.ranks.dtype == np.int64
+    assert annotations.objects == objects()
+    assert len(annotations.receptacles) == 128 and annotations.receptacles[0] == ("bathroom", "bathtub")
+    assert {room for room, _ in annotations.receptacles} == set(rooms())
+    assert annotations.ranks.min() < 0 < annotations.ranks.max()
+
+
+def test_split(data_env: Path) -> None:
+    split = housekeep_split()
+    assert {name: len(names) for name, names in split.items()} == {"train": 110, "val": 27, "test": 132}
+    assert sorted(sum(split.values(), [])) == sorted(objects())
+
+
+@pytest.mark.parametrize("name", SCORE_NAMES)
+def test_scores_are_reindexed_to_our_orders(data_env: Path, name: str) -> None:
+    result = housekeep_scores(name)
+    assert result.scores.shape == (269, 17) and result.scores.dtype == np.float64
+    assert result.dropped_rooms == (["salon", "lounge", "parlor"] if name == "zs-mlm" else [])
+    raw = load_pickled_npy(data_env / f"housekeep/all_scores/{name}/or_scores.npy")
+    spelled = {"set-top_box": "set-top box", "living_room": "living room"} if name == "roberta-cm" else {}
+    row = list(raw["objects"]).index(spelled.get("set-top_box", "set-top_box"))
+    column = list(raw["rooms"]).index(spelled.get("living_room", "living_room"))
+    expected = raw["scores"][row, column]
+    assert result.scores[objects().index("set-top_box"), rooms().index("living_room")] == expected
+
+
+def test_unknown_score_name() -> None:
+    with pytest.raises(ValueError, match="glove-cm, roberta-cm, zs-mlm"):
+        housekeep_scores("bert")
+
+
+def test_scores_missing_a_room(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    fake = tmp_path / "or_scores.npy"
+    payload = {"scores": np.zeros((269, 16)), "objects": objects(), "rooms": rooms()[1:]}
+    np.save(fake, np.array(payload, dtype=object), allow_pickle=True)
+    real = housekeep.require
+    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel.endswith("or_scores.npy") else real(rel))
+    with pytest.raises(DataError, match=r"or_scores.npy: field 'rooms' lacks \['bathroom'\]"):
+        housekeep_scores("glove-cm")

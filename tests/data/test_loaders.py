@@ -1,0 +1,94 @@
+"""CLIPGraphs loaders against the mirror, and their validation of bad content."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import cg.data.loaders as loaders
+from cg.data import (
+    EMBEDDING_NAMES,
+    DataError,
+    feature_file,
+    ground_truth,
+    ground_truth_matrix,
+    image_keys,
+    objects,
+    released_checkpoint,
+    rooms,
+    text_embeddings,
+)
+
+FEATURES = "clipgraphs/input_embeddings/val_27_input/val27_clip_ViT-H_14_features.npy"
+
+
+def test_names(data_env: Path) -> None:
+    assert len(objects()) == 269 and objects()[0] == "action_figure" and objects()[-1] == "xylitol_sweetener"
+    assert len(rooms()) == 17 and rooms()[0] == "bathroom" and rooms()[-1] == "utility_room"
+
+
+def test_ground_truth(data_env: Path) -> None:
+    truth = ground_truth()
+    assert list(truth) == objects() and set(truth.values()) <= set(rooms())
+    matrix = ground_truth_matrix()
+    assert matrix.shape == (269, 17) and matrix.dtype == bool
+    assert (matrix.sum(axis=1) == 1).all()
+    assert matrix[objects().index("bowl"), rooms().index(truth["bowl"])]
+    assert matrix.sum(axis=0)[rooms().index("kitchen")] == 44
+
+
+@pytest.mark.parametrize(
+    ("name", "dim"), [("clip_ViT-H_14", 1024), ("clip_RN50", 1024), ("clip_convnext_base", 512), ("roberta", 512), ("glove", 512)]
+)
+def test_text_embeddings(data_env: Path, name: str, dim: int) -> None:
+    object_rows, room_rows = text_embeddings(name)
+    assert object_rows.shape == (269, dim) and room_rows.shape == (17, dim)
+    assert object_rows.dtype == room_rows.dtype == torch.float32
+    assert name in EMBEDDING_NAMES
+
+
+def test_unknown_embedding_lists_valid_names() -> None:
+    with pytest.raises(ValueError, match="clip_ViT-H_14, clip_RN50"):
+        text_embeddings("clip_ViT-B_32")
+
+
+def test_checkpoint_and_image_keys(data_env: Path) -> None:
+    state = released_checkpoint()
+    assert len(state) == 16 and state["conv1.lin.weight"].shape == (256, 1024) and state["fc3.weight"].shape == (128, 64)
+    keys = image_keys()
+    assert len(keys) == 2675 and keys[0] == ("apparel", "cloth", "test", "cloth_2")
+    assert {key[1] for key in keys} <= set(objects())
+
+
+def test_feature_files_are_not_mirrored(data_env: Path) -> None:
+    with pytest.raises(DataError) as info:
+        feature_file(FEATURES)
+    assert FEATURES in str(info.value) and "--include-large" in str(info.value)
+    with pytest.raises(ValueError, match="not a large feature file"):
+        feature_file("clipgraphs/objects.txt")
+
+
+def _fake_ground_truth(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, mapping: dict) -> None:
+    """Serve ``mapping`` as all_obj_rel.npy; other files come from the real cache."""
+    fake = tmp_path / "all_obj_rel.npy"
+    np.save(fake, np.array(mapping, dtype=object), allow_pickle=True)
+    real = loaders.require
+    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.GROUND_TRUTH_FILE else real(rel))
+
+
+def test_ground_truth_object_in_two_rooms(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    mapping = {"kitchen": objects(), "bathroom": ["apple"]}
+    _fake_ground_truth(monkeypatch, tmp_path, mapping)
+    with pytest.raises(DataError, match="all_obj_rel.npy: object 'apple' is in rooms 'kitchen' and 'bathroom'"):
+        ground_truth()
+
+
+def test_ground_truth_unknown_room_and_missing_object(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _fake_ground_truth(monkeypatch, tmp_path, {"attic": ["apple"]})
+    with pytest.raises(DataError, match="room 'attic' is not in clipgraphs/rooms.txt"):
+        ground_truth()
+    _fake_ground_truth(monkeypatch, tmp_path, {"kitchen": objects()[1:] + ["flying_carpet"]})
+    with pytest.raises(DataError, match=r"not in clipgraphs/objects.txt: \['flying_carpet'\]; objects with no room: \['action_figure'\]"):
+        ground_truth()
