@@ -12,6 +12,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
+from cg.config import validate
 from cg.evaluate.results import Evaluation
 from cg.tracking import Tracker, tracked_run
 
@@ -28,6 +29,7 @@ def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test
 
 def run(cfg: DictConfig) -> float:
     """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (what a sweep would optimise)."""
+    validate(cfg)
     hydra_cfg = HydraConfig.get()
     choices = {k: v for k, v in hydra_cfg.runtime.choices.items() if not k.startswith("hydra") and v is not None}
     command = " ".join(["python -m cg.run", *hydra_cfg.overrides.task])

@@ -154,12 +154,12 @@ def _mismatch(path: Path, entry: ManifestEntry) -> str | None:
     found = file_digest(path)
     ok = (
         found.git_blob_sha1 == entry.git_blob_sha1
-        and (entry.size is None or found.size == entry.size)
+        and (entry.bytes is None or found.size == entry.bytes)
         and (entry.sha256 is None or found.sha256 == entry.sha256)
     )
     if ok:
         return None
-    size = "unknown size" if entry.size is None else f"{entry.size} bytes"
+    size = "unknown size" if entry.bytes is None else f"{entry.bytes} bytes"
     return (
         f"expected {size}, git blob {entry.git_blob_sha1}; "
         f"found {found.size} bytes, git blob {found.git_blob_sha1}"
@@ -181,6 +181,8 @@ def _download(entry: ManifestEntry, source: str | None, target: Path) -> None:
                 f"{entry.path}: the copy read from {location} does not match the manifest: {problem}; "
                 f"the cache was left unchanged. Check the source, then {refetch_hint(entry.large)}"
             )
+        # mkstemp creates the file 0600; cached data should be readable like any other download.
+        os.chmod(tmp, 0o644)
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
@@ -204,7 +206,7 @@ def _open(location: str | Path) -> BinaryIO:
 
 def _copy_limited(src: BinaryIO, out: BinaryIO, entry: ManifestEntry) -> None:
     # A known size bounds the copy, so a wrong or hostile source cannot fill the disk.
-    limit = None if entry.size is None else entry.size + 1
+    limit = None if entry.bytes is None else entry.bytes + 1
     if limit is None:
         shutil.copyfileobj(src, out, _CHUNK)
         return

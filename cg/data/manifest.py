@@ -23,18 +23,24 @@ _SHA256 = re.compile(r"[0-9a-f]{64}")
 
 @dataclass(frozen=True)
 class ManifestEntry:
-    """One pinned file. ``size``/``sha256`` are None for large, unmirrored files."""
+    """One pinned file (fields = manifest columns). ``bytes``/``sha256`` are None for large, unmirrored files."""
 
     path: str
     git_blob_sha1: str
-    size: int | None
+    bytes: int | None
     sha256: str | None
     source_url: str
+
+    def __post_init__(self) -> None:
+        parts = PurePosixPath(self.path).parts
+        # A path escaping the cache root would let a manifest overwrite arbitrary files.
+        if not parts or PurePosixPath(self.path).is_absolute() or ".." in parts or "\\" in self.path:
+            raise DataError(f"manifest path {self.path!r} must be relative, without '..'")
 
     @property
     def large(self) -> bool:
         """True for files whose size is unknown (not mirrored, fetched only on request)."""
-        return self.size is None
+        return self.bytes is None
 
 
 def git_blob_sha1(data: bytes) -> str:
@@ -83,10 +89,6 @@ def _parse_row(line: str, where: str) -> ManifestEntry:
     if len(fields) != len(COLUMNS):
         raise DataError(f"{where}: {len(fields)} fields, expected {len(COLUMNS)} ({', '.join(COLUMNS)})")
     rel, blob, size, sha256, url = fields
-    parts = PurePosixPath(rel).parts
-    # A path escaping the cache root would let a manifest overwrite arbitrary files.
-    if not parts or PurePosixPath(rel).is_absolute() or ".." in parts or "\\" in rel:
-        raise DataError(f"{where}: path {rel!r} must be relative, without '..'")
     if not _SHA1.fullmatch(blob):
         raise DataError(f"{where}: git_blob_sha1 {blob!r} is not 40 lowercase hex digits")
     if (size == "-") != (sha256 == "-"):
@@ -95,10 +97,13 @@ def _parse_row(line: str, where: str) -> ManifestEntry:
         raise DataError(f"{where}: bytes {size!r} is not a non-negative integer or '-'")
     if sha256 != "-" and not _SHA256.fullmatch(sha256):
         raise DataError(f"{where}: sha256 {sha256!r} is not 64 lowercase hex digits or '-'")
-    return ManifestEntry(
-        path=rel,
-        git_blob_sha1=blob,
-        size=None if size == "-" else int(size),
-        sha256=None if sha256 == "-" else sha256,
-        source_url=url,
-    )
+    try:
+        return ManifestEntry(
+            path=rel,
+            git_blob_sha1=blob,
+            bytes=None if size == "-" else int(size),
+            sha256=None if sha256 == "-" else sha256,
+            source_url=url,
+        )
+    except DataError as error:
+        raise DataError(f"{where}: {error}") from None

@@ -11,7 +11,9 @@ from __future__ import annotations
 import io
 import pickle
 from collections import OrderedDict
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, BinaryIO
 
 import numpy as np
@@ -34,7 +36,8 @@ def _storage_from_bytes(data: bytes) -> torch.storage.TypedStorage:
         # torch's message is long and suggests weights_only=False; keep only the refused global.
         lines = str(error).splitlines()
         detail = next((line.strip() for line in lines if "WeightsUnpickler error" in line), lines[0] if lines else "")
-        raise pickle.UnpicklingError(f"torch storage refused by torch.load(weights_only=True): {detail.split('. ')[0]}") from None
+        summary = detail.split(". ")[0]
+        raise pickle.UnpicklingError(f"torch storage refused by torch.load(weights_only=True): {summary}") from None
     if not isinstance(storage, torch.storage.TypedStorage):
         raise pickle.UnpicklingError(f"torch storage bytes held a {type(storage).__name__}, expected a storage")
     return storage
@@ -49,20 +52,18 @@ def _rebuild_tensor(
     return torch._utils._rebuild_tensor_v2(storage, offset, size, stride, requires_grad, OrderedDict())
 
 
-_NUMPY = {
-    "_reconstruct": _multiarray._reconstruct,
-    "scalar": _multiarray.scalar,
-}
-ALLOWED_GLOBALS: dict[tuple[str, str], Any] = {
+_NUMPY_MODULES = ("numpy.core.multiarray", "numpy._core.multiarray")
+_NUMPY_FUNCTIONS = {"_reconstruct": _multiarray._reconstruct, "scalar": _multiarray.scalar}
+ALLOWED_GLOBALS: Mapping[tuple[str, str], Any] = MappingProxyType({
     ("numpy", "ndarray"): np.ndarray,
     ("numpy", "dtype"): np.dtype,
     # numpy >= 2 pickles name numpy._core, older ones numpy.core.
-    **{(module, name): obj for module in ("numpy.core.multiarray", "numpy._core.multiarray") for name, obj in _NUMPY.items()},
-    **{("builtins", t.__name__): t for t in (dict, list, set, frozenset, tuple, bytearray, complex)},
+    **{(module, name): obj for module in _NUMPY_MODULES for name, obj in _NUMPY_FUNCTIONS.items()},
+    **{("builtins", t.__name__): t for t in (dict, list, set, frozenset, tuple)},
     ("collections", "OrderedDict"): OrderedDict,
     ("torch._utils", "_rebuild_tensor_v2"): _rebuild_tensor,
     ("torch.storage", "_load_from_bytes"): _storage_from_bytes,
-}
+})
 
 
 class RestrictedUnpickler(pickle.Unpickler):

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import re
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +13,7 @@ import torch
 import torch.nn.functional as F
 
 from cg.features.errors import FeatureError
+from cg.features.store import store_stem
 
 log = logging.getLogger(__name__)
 
@@ -21,7 +21,6 @@ PRECISIONS = ("auto", "fp32", "fp16", "bf16")
 AUTOCAST_DTYPES = {"fp16": torch.float16, "bf16": torch.bfloat16}
 NAME_OVERRIDES = {"childs_room": "child's room"}  # names whose plain underscore-to-space form reads wrong
 SCHEMAS = ("hf-hub:", "local-dir:")  # open_clip model names that are not in its built-in list
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 _HUB_HINT = ("a tag needs the hub (open_clip downloads its weights from Hugging Face); without network "
              "pass arch.weights=/path/to/file (an open_clip state dict) instead")
 
@@ -121,12 +120,6 @@ def weights_id(spec: EncoderSpec) -> str:
             raise FeatureError(f"arch.weights={path}: no such file")
         return f"sha256-{_file_sha256(path)[:16]}"
     return spec.pretrained or f"random-init-seed{spec.seed}"
-
-
-def store_stem(model: str, weights: str, image_size: int | None = None) -> str:
-    """Filesystem-safe '<model>__<weights id>[__px<size>]': the name of a (model, weights) store."""
-    size = f"__px{image_size}" if image_size else ""
-    return _UNSAFE.sub("-", f"{model}__{weights}{size}")
 
 
 def _device(name: str) -> torch.device:

@@ -21,10 +21,10 @@ from tqdm import tqdm
 
 import cg
 from cg.features.cache import FeatureCache
-from cg.features.encoders import ClipEncoder, EncoderSpec, load_encoder, store_stem, weights_id
+from cg.features.encoders import ClipEncoder, EncoderSpec, load_encoder, weights_id
 from cg.features.errors import FeatureError
 from cg.features.images import Discovery, ImageEntry, UnreadableImage, decode_rgb, discover_images, sha256_hex
-from cg.features.store import ImageFeatures, write_store
+from cg.features.store import ImageFeatures, store_stem, write_store
 
 log = logging.getLogger(__name__)
 

@@ -31,6 +31,7 @@ SPLITS = ("train", "val", "test")
 TENSOR_FIELDS = ("images", "rooms", "object_text")
 LIST_FIELDS = ("image_objects", "image_ids", "image_hashes", "image_splits", "room_names", "object_names")
 _SHA256 = re.compile(r"[0-9a-f]{64}")
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
 @dataclass
@@ -100,6 +101,12 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     except BaseException:
         Path(handle.name).unlink(missing_ok=True)
         raise
+
+
+def store_stem(model: str, weights: str, image_size: int | None = None) -> str:
+    """Filesystem-safe '<model>__<weights id>[__px<size>]': the file stem of a (model, weights) store."""
+    size = f"__px{image_size}" if image_size else ""
+    return _UNSAFE.sub("-", f"{model}__{weights}{size}")
 
 
 def validate(features: ImageFeatures, source: str) -> None:

@@ -1,4 +1,7 @@
 # Triplet loss on cosine similarity, averaged over the K negatives
+defaults:
+  - base
+  - _self_
 temperature: 0.1
 margin: 0.2
 fn:

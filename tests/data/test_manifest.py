@@ -27,7 +27,7 @@ def test_shipped_manifest_has_the_mirror_facts(data_mirror: Path) -> None:
     for entry in shipped:
         if not entry.large:
             data = (data_mirror / entry.path).read_bytes()
-            assert (len(data), git_blob_sha1(data)) == (entry.size, entry.git_blob_sha1), entry.path
+            assert (len(data), git_blob_sha1(data)) == (entry.bytes, entry.git_blob_sha1), entry.path
 
 
 @pytest.mark.parametrize(

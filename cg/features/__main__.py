@@ -1,0 +1,100 @@
+"""CLI of cg.features; any FeatureError prints one line and exits 2.
+
+  python -m cg.features synth --out DIR [--objects N] [--images-per-object M] [--seed S] [--size PX]
+                              [--names-from-data]
+  python -m cg.features extract [HYDRA_OVERRIDES ...]      e.g. arch=rn50 images=/data/irona
+  python -m cg.features import-released [--arch vit] [--store PATH] [HYDRA_OVERRIDES ...]
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from cg.features.errors import FeatureError
+
+GENERIC_OBJECTS = 5  # objects a synthetic tree gets when neither --objects nor --names-from-data is given
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand; return the exit code (0, or 2 after a one-line error)."""
+    parser = _parser()
+    args, overrides = parser.parse_known_args(argv)
+    if overrides and args.command == "synth":
+        parser.error(f"unrecognized arguments: {' '.join(overrides)}")
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        args.run(args, overrides)
+    except FeatureError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m cg.features", description="CLIP image/text feature stores")
+    commands = parser.add_subparsers(dest="command", required=True)
+    synth = commands.add_parser("synth", help="write a synthetic IRONA-style image tree <out>/<object>/<i>.jpg")
+    synth.add_argument("--out", required=True, help="folder to write into")
+    synth.add_argument("--objects", type=int, default=None, help=f"number of objects (default {GENERIC_OBJECTS}, "
+                                                                 "or all with --names-from-data)")
+    synth.add_argument("--images-per-object", type=int, default=4)
+    synth.add_argument("--seed", type=int, default=0)
+    synth.add_argument("--size", type=int, default=64, help="image side in pixels")
+    synth.add_argument("--names-from-data", action="store_true", help="name objects as cg.data.objects() does")
+    synth.set_defaults(run=_synth)
+    extract = commands.add_parser("extract", help="encode images= and the room/object names into a store; "
+                                                  "other arguments are Hydra overrides")
+    extract.set_defaults(run=_extract)
+    released = commands.add_parser("import-released", help="convert the released per-image ViT-H/14 features")
+    released.add_argument("--arch", default="vit", help="arch config (only vit has released image features)")
+    released.add_argument("--store", default=None, help="output store (default under paths.features_dir)")
+    released.set_defaults(run=_import_released)
+    return parser
+
+
+def _synth(args: argparse.Namespace, _overrides: list[str]) -> None:
+    from cg.features.synth import synth_tree
+
+    names = _data_objects() if args.names_from_data else []
+    count = args.objects if args.objects is not None else (len(names) or GENERIC_OBJECTS)
+    names = names[:count] if names else [f"object_{i:03d}" for i in range(count)]
+    paths = synth_tree(args.out, names, args.images_per_object, args.seed, args.size)
+    print(f"wrote {len(paths)} images of {len(names)} objects under {args.out}")
+
+
+def _data_objects() -> list[str]:
+    from cg import data
+
+    try:
+        return data.objects()
+    except data.DataError as err:
+        raise FeatureError(f"--names-from-data: {err}") from err
+
+
+def _extract(_args: argparse.Namespace, overrides: list[str]) -> None:
+    from cg.features.extract import compose_config, extract_features
+
+    summary = extract_features(compose_config(overrides))
+    print(f"store: {summary.store}")
+    print(f"images: {summary.images} ({summary.encoded} encoded, {summary.reused} from the cache)")
+    if summary.skipped:
+        listed = "; ".join(f"{image_id} ({reason})" for image_id, reason in summary.skipped[:10])
+        print(f"skipped {len(summary.skipped)} unreadable images: {listed}")
+    if summary.skipped_folders:
+        print(f"skipped {len(summary.skipped_folders)} folders that are not known objects: "
+              f"{', '.join(summary.skipped_folders[:10])}")
+    if summary.ignored_files:
+        print(f"ignored {summary.ignored_files} files that are not images")
+
+
+def _import_released(args: argparse.Namespace, overrides: list[str]) -> None:
+    from cg.features.extract import compose_config
+    from cg.features.released import import_released
+
+    path, features = import_released(compose_config([f"arch={args.arch}", *overrides]), args.store)
+    print(f"store: {path} ({features.images.shape[0]} images, {len(features.object_names)} objects)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
