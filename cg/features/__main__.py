@@ -22,7 +22,8 @@ def main(argv: list[str] | None = None) -> int:
     args, overrides = parser.parse_known_args(argv)
     if overrides and args.command == "synth":
         parser.error(f"unrecognized arguments: {' '.join(overrides)}")
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("cg").setLevel(logging.INFO)  # open_clip logs every build step at INFO on the root logger
     try:
         args.run(args, overrides)
     except FeatureError as err:

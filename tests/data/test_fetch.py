@@ -6,11 +6,14 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
-from conftest import SmallMirror
 
 from cg.data import DataError, fetch, load_manifest, require, verify
+
+if TYPE_CHECKING:  # the fixture's type only; importing conftest at run time is ambiguous across test dirs
+    from conftest import SmallMirror
 
 ROOMS = "clipgraphs/rooms.txt"
 OBJECTS = "clipgraphs/objects.txt"
