@@ -15,6 +15,7 @@ Linear 64->128) three ways with identical weights, and prints one table:
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ from torch import Tensor
 from torch_geometric.nn import GCNConv
 
 from cg.graph.adjacency import csr_transpose, gcn_normalized_adjacency
-from cg.model.layers import PrecomputedGCNConv
+from cg.model.layers import PrecomputedGCNConv, propagate
 
 HIDDEN = (256, 128, 64)
 OUT_DIM = 128
@@ -94,8 +95,11 @@ def generate_graph(
     )
 
 
+Variant = tuple["GCNStack", Tensor, tuple, tuple, float]  # model, input, conv1 args, conv2/3 args, setup s
+
+
 class GCNStack(torch.nn.Module):
-    """conv1..conv3 (LeakyReLU 0.2 + dropout 0.4 after each) then ``head``; ``graph`` is what each conv takes after x."""
+    """conv1..conv3 (LeakyReLU 0.2 + dropout 0.4 after each) then ``head``: (N, dim) -> (N, 128)."""
 
     def __init__(self, conv: Callable[[int, int], torch.nn.Module], in_dim: int) -> None:
         super().__init__()
@@ -105,9 +109,11 @@ class GCNStack(torch.nn.Module):
         self.act = torch.nn.LeakyReLU(0.2)
         self.dropout = torch.nn.Dropout(0.4)
 
-    def forward(self, x: Tensor, *graph: Tensor) -> Tensor:
-        for conv in (self.conv1, self.conv2, self.conv3):
-            x = self.dropout(self.act(conv(x, *graph)))
+    def forward(self, x: Tensor, first: Sequence, rest: Sequence) -> Tensor:
+        """``first`` / ``rest``: what conv1 / conv2-3 take after their input (graph tensors)."""
+        x = self.dropout(self.act(self.conv1(x, *first)))
+        for conv in (self.conv2, self.conv3):
+            x = self.dropout(self.act(conv(x, *rest)))
         return self.head(x)
 
 
@@ -118,10 +124,9 @@ def room_loss(out: Tensor, node_room: Tensor, train_rows: Tensor) -> Tensor:
     return torch.nn.functional.cross_entropy(logits, node_room[train_rows])
 
 
-def time_training(
-    model: GCNStack, graph_args: Sequence[Tensor], data: SyntheticGraph, epochs: int, seed: int
-) -> dict[str, float]:
-    """Mean seconds per epoch (total, forward+loss, backward+step) over ``epochs`` after one warm-up epoch."""
+def time_training(variant: Variant, data: SyntheticGraph, epochs: int, seed: int) -> dict[str, float]:
+    """Seconds per epoch over ``epochs`` after one warm-up: mean total, min total, mean forward(+loss), mean backward+step."""
+    model, x, first, rest, _ = variant
     torch.manual_seed(seed)
     train_rows = torch.randperm(data.node_room.numel())[: int(0.8 * data.node_room.numel())]
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
@@ -130,18 +135,23 @@ def time_training(
     for _ in range(epochs + 1):
         start = time.perf_counter()
         optimizer.zero_grad(set_to_none=True)
-        loss = room_loss(model(data.x, *graph_args), data.node_room, train_rows)
+        loss = room_loss(model(x, first, rest), data.node_room, train_rows)
         middle = time.perf_counter()
         loss.backward()
         optimizer.step()
         forward_s.append(middle - start)
         backward_s.append(time.perf_counter() - middle)
-    fwd, bwd = sum(forward_s[1:]) / epochs, sum(backward_s[1:]) / epochs
-    return {"epoch_s": fwd + bwd, "forward_s": fwd, "backward_s": bwd}
+    totals = [f + b for f, b in zip(forward_s[1:], backward_s[1:])]
+    return {
+        "epoch_s": sum(totals) / epochs,
+        "min_s": min(totals),
+        "forward_s": sum(forward_s[1:]) / epochs,
+        "backward_s": sum(backward_s[1:]) / epochs,
+    }
 
 
-def build_variants(data: SyntheticGraph) -> dict[str, tuple[GCNStack, tuple[Tensor, ...], float]]:
-    """name -> (model, conv inputs after x, one-off setup seconds); all models carry pyg's initial weights."""
+def build_variants(data: SyntheticGraph) -> dict[str, Variant]:
+    """All variants, each model carrying pyg's initial weights (loaded by name)."""
     dim = data.x.size(1)
     pyg = GCNStack(lambda a, b: GCNConv(a, b, cached=False, add_self_loops=False), dim)
     start = time.perf_counter()
@@ -149,29 +159,36 @@ def build_variants(data: SyntheticGraph) -> dict[str, tuple[GCNStack, tuple[Tens
     normalise_s = time.perf_counter() - start
     if not torch.allclose(csr_transpose(adj).to_dense(), adj.to_dense(), atol=1e-7):
         raise ValueError("generated graph is not symmetric; pass csr_transpose(adj) as adj_t")
-    harness, dense = GCNStack(PrecomputedGCNConv, dim), GCNStack(PrecomputedGCNConv, dim)
-    harness.load_state_dict(pyg.state_dict())
-    dense.load_state_dict(pyg.state_dict())
+    start = time.perf_counter()
+    # The input features are constant, so conv1's propagation adj @ x is done once, not per epoch.
+    ax = propagate(adj, data.x)
+    propagate_x_s = time.perf_counter() - start
+    models = {name: GCNStack(PrecomputedGCNConv, dim) for name in ("harness", "no_ax", "dense")}
+    for model in models.values():
+        model.load_state_dict(pyg.state_dict())
+    # adj_t = adj: the graph is symmetric (checked above), so backward reuses the matrix.
     return {
-        # adj_t = adj: the graph is symmetric (checked above), so backward reuses the matrix.
-        "harness": (harness, (adj, adj), normalise_s),
-        "pyg": (pyg, (data.edge_index, data.edge_weight), 0.0),
-        "dense": (dense, (adj.to_dense(),), normalise_s),
+        "harness": (models["harness"], ax, (None,), (adj, adj), normalise_s + propagate_x_s),
+        "no_ax": (models["no_ax"], data.x, (adj, adj), (adj, adj), normalise_s),
+        "dense": (models["dense"], data.x, (adj.to_dense(),), (adj.to_dense(),), normalise_s),
+        "pyg": (pyg, data.x, (data.edge_index, data.edge_weight), (data.edge_index, data.edge_weight), 0.0),
     }
 
 
-def max_output_diffs(variants: dict[str, tuple[GCNStack, tuple[Tensor, ...], float]], x: Tensor) -> dict[str, float]:
-    """Max |difference| of eval-mode outputs between every pair of variants (same weights)."""
+def output_diffs(variants: dict[str, Variant]) -> dict[str, float]:
+    """Max |eval-mode output - pyg's| per variant, all with the same weights."""
     outputs = {}
     with torch.no_grad():
-        for name, (model, graph_args, _) in variants.items():
-            outputs[name] = model.eval()(x, *graph_args)
-    names = list(outputs)
-    return {
-        f"{a} vs {b}": (outputs[a] - outputs[b]).abs().max().item()
-        for i, a in enumerate(names)
-        for b in names[i + 1 :]
-    }
+        for name, (model, x, first, rest, _) in variants.items():
+            outputs[name] = model.eval()(x, first, rest)
+    return {name: (out - outputs["pyg"]).abs().max().item() for name, out in outputs.items() if name != "pyg"}
+
+
+def profile_harness(variant: Variant, data: SyntheticGraph, seed: int) -> None:
+    """Print the top operators (self CPU time) of 3 harness epochs."""
+    with torch.profiler.profile() as prof:
+        time_training(variant, data, 3, seed)
+    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=12))
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -183,6 +200,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--epochs", type=int, default=10, help="timed epochs per variant (after 1 warm-up)")
     parser.add_argument("--pyg-epochs", type=int, default=3, help="timed epochs for pyg (~4 s each at paper scale)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--profile", action="store_true", help="also print the harness's top operators")
     parser.add_argument("--smoke", action="store_true", help="tiny graph (6 objects x 3 images, 3 rooms, dim 16)")
     args = parser.parse_args(argv)
     if args.smoke:
@@ -196,14 +214,16 @@ def print_report(data: SyntheticGraph, timings: dict[str, dict[str, float]], dif
     print(f"graph: {data.num_nodes:,} nodes, {data.edge_index.size(1):,} directed edges ({counts}); "
           f"dim {data.x.size(1)}; torch threads {torch.get_num_threads()}")
     base = timings["harness"]["epoch_s"]
-    print(f"{'variant':<8} {'s/epoch':>9} {'forward':>9} {'bwd+step':>9} {'setup s':>8} {'x harness':>9}")
+    print(f"{'variant':<8} {'s/epoch':>8} {'min':>8} {'forward':>8} {'bwd+step':>8} {'setup s':>8} "
+          f"{'/harness':>8} {'|out-pyg|':>9}")
     for name, t in timings.items():
-        print(f"{name:<8} {t['epoch_s']:>9.4f} {t['forward_s']:>9.4f} {t['backward_s']:>9.4f} "
-              f"{t['setup_s']:>8.3f} {t['epoch_s'] / base:>9.1f}")
-    print(f"speedup pyg/harness {timings['pyg']['epoch_s'] / base:.1f}x, dense/harness "
-          f"{timings['dense']['epoch_s'] / base:.1f}x")
-    for pair, diff in diffs.items():
-        print(f"max |output diff| {pair}: {diff:.2e} ({'ok' if diff <= MAX_OUTPUT_DIFF else 'FAIL'})")
+        diff = f"{diffs[name]:.1e}" if name in diffs else "-"
+        print(f"{name:<8} {t['epoch_s']:>8.4f} {t['min_s']:>8.4f} {t['forward_s']:>8.4f} {t['backward_s']:>8.4f} "
+              f"{t['setup_s']:>8.3f} {t['epoch_s'] / base:>8.1f} {diff:>9}")
+    print(f"speedup (mean s/epoch): pyg/harness {timings['pyg']['epoch_s'] / base:.1f}x, "
+          f"dense/harness {timings['dense']['epoch_s'] / base:.1f}x, no_ax/harness "
+          f"{timings['no_ax']['epoch_s'] / base:.2f}x; max |output diff| {max(diffs.values()):.1e} "
+          f"({'ok' if max(diffs.values()) <= MAX_OUTPUT_DIFF else 'FAIL'}, limit {MAX_OUTPUT_DIFF})")
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, object]:
@@ -211,12 +231,18 @@ def main(argv: Sequence[str] | None = None) -> dict[str, object]:
     args = parse_args(argv)
     data = generate_graph(args.objects, args.images_per_object, args.rooms, args.dim, args.seed)
     variants = build_variants(data)
-    diffs = max_output_diffs(variants, data.x)
+    initial = {name: copy.deepcopy(variant[0].state_dict()) for name, variant in variants.items()}
     timings = {}
-    for name, (model, graph_args, setup_s) in variants.items():
+    # pyg last: its GB-sized message tensors leave the allocator in a state that slows later runs.
+    for name, variant in variants.items():
         epochs = args.pyg_epochs if name == "pyg" else args.epochs
-        timings[name] = time_training(model, graph_args, data, epochs, args.seed) | {"setup_s": setup_s}
+        timings[name] = time_training(variant, data, epochs, args.seed) | {"setup_s": variant[4]}
+    for name, variant in variants.items():
+        variant[0].load_state_dict(initial[name])
+    diffs = output_diffs(variants)
     print_report(data, timings, diffs)
+    if args.profile:
+        profile_harness(variants["harness"], data, args.seed)
     if max(diffs.values()) > MAX_OUTPUT_DIFF:
         raise SystemExit(f"outputs disagree by more than {MAX_OUTPUT_DIFF}")
     return {"timings": timings, "diffs": diffs, "edges": data.edge_index.size(1)}

@@ -61,6 +61,7 @@ class TrainSchema:
     patience: int = 10
     progress: bool = True
     tsne: bool = True
+    deterministic: bool = True
 
     def __post_init__(self) -> None:
         for name in ("epochs", "lr", "eval_every", "patience"):

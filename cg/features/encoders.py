@@ -100,6 +100,8 @@ def load_encoder(spec: EncoderSpec) -> ClipEncoder:
     device = _device(spec.device)
     precision = _precision(spec.precision, device)
     pretrained = None if spec.weights else spec.pretrained
+    if spec.weights and spec.pretrained:
+        log.info("arch.weights=%s is used instead of arch.pretrained=%s", spec.weights, spec.pretrained)
     _check_names(spec.model, pretrained)
     model, preprocess = _create(spec.model, pretrained, spec.image_size, spec.seed)
     if spec.weights:

@@ -75,12 +75,16 @@ def encoder_spec(cfg: DictConfig) -> EncoderSpec:
                        precision=cfg.extract.precision)
 
 
-def store_path(cfg: DictConfig) -> Path:
-    """``extract.store``, else ``<paths.features_dir>/<model>__<weights id>[__px<size>].safetensors``."""
+def store_path(cfg: DictConfig, weights: str | None = None) -> Path:
+    """``extract.store``, else ``<paths.features_dir>/<model>__<weights id>[__px<size>].safetensors``.
+
+    ``weights`` is the weights id when already known (it hashes the weights file otherwise).
+    """
     if cfg.extract.store:
         return Path(cfg.extract.store)
     spec = encoder_spec(cfg)
-    return Path(cfg.paths.features_dir) / f"{store_stem(spec.model, weights_id(spec), spec.image_size)}.safetensors"
+    stem = store_stem(spec.model, weights or weights_id(spec), spec.image_size)
+    return Path(cfg.paths.features_dir) / f"{stem}.safetensors"
 
 
 def extract_features(cfg: DictConfig) -> ExtractSummary:
@@ -119,7 +123,7 @@ def _extract(cfg: DictConfig) -> ExtractSummary:
         meta={**encoder.meta(), "dim": rooms.shape[1], **templates, "source": "extract",
               "images": str(cfg.images), "mapping": x.mapping, "image_hashes": "sha256 of the image file"},
     )
-    summary = _summary(store_path(cfg), found, len(rows), encoded, skipped)
+    summary = _summary(store_path(cfg, encoder.weights_id), found, len(rows), encoded, skipped)
     write_store(summary.store, features)
     log.info("%s: %d images (%d encoded, %d from the cache), %d unreadable skipped", summary.store,
              summary.images, summary.encoded, summary.reused, len(summary.skipped))

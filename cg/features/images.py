@@ -1,19 +1,21 @@
 """Finding the images of an IRONA-style folder and decoding any of them into RGB.
 
 Layout: ``<root>/<object>/<image>.<ext>`` (deeper folders inside an object folder are searched too);
-the object is the top-level folder name. Top-level folders that are not known objects are skipped
-and counted (so stray folders such as ``__MACOSX`` do not stop a run); files whose suffix is not an
-image suffix are ignored and counted. Any other layout is described by a CSV mapping file with a
-header ``path,object`` and an optional ``split`` column, paths relative to the root; a bad row there
-is an error, since the mapping was written on purpose.
+the object is the top-level folder name, and an image under ``<object>/<split>/`` with split one of
+train/val/test (the release's own nesting) gets that split, any other image none. Top-level folders
+that are not known objects are skipped and counted (so stray folders such as ``__MACOSX`` do not
+stop a run); files whose suffix is not an image suffix are ignored and counted. Any other layout is
+described by a CSV mapping file with a header ``path,object`` and an optional ``split`` column,
+paths relative to the root; a bad row there is an error, since the mapping was written on purpose.
 
 Decoding policy: CMYK, palette, grayscale and 1-bit images are converted to RGB; transparent images
 are composited onto white; 16-bit ('I;16*') and 32-bit integer ('I') images are read as 16-bit
-intensities and scaled to 8 bits (value / 257) rather than clipped. Images with more than
-``max_pixels`` pixels (default Pillow's ``Image.MAX_IMAGE_PIXELS``, about 89 MP) are downscaled while
-decoding (JPEG DCT scaling, then a thumbnail) to fit in ``max_pixels``; images Pillow refuses as
-decompression bombs (over twice its limit), truncated, corrupt or unknown files raise
-:class:`UnreadableImage`, which extraction turns into a skip with a count.
+intensities and scaled to 8 bits (value / 257) rather than clipped; float ('F') images go through
+Pillow's conversion; EXIF orientation is not applied (nor is it by open_clip's preprocessing).
+Images with more than ``max_pixels`` pixels (default Pillow's ``Image.MAX_IMAGE_PIXELS``, ~89 MP)
+are downscaled while decoding (JPEG DCT scaling, then a thumbnail) to fit in ``max_pixels``; images
+Pillow refuses as decompression bombs (over twice its limit), truncated, corrupt or unknown files
+raise :class:`UnreadableImage`, which extraction turns into a skip with a count.
 """
 from __future__ import annotations
 
@@ -68,9 +70,11 @@ def discover_images(root: str | Path, known_objects: set[str] | None = None,
         raise FeatureError(f"images={root}: not a folder (expected <object>/<image>.<ext> inside)")
     found = _from_mapping(root, Path(mapping), known_objects) if mapping else _from_tree(root, known_objects)
     if not found.entries:
-        raise FeatureError(
-            f"images={root}: no images found (expected <object>/<image>.<ext> with a suffix in "
-            f"{sorted(IMAGE_SUFFIXES)}; skipped folders that are not known objects: {found.skipped_folders[:5]})")
+        skipped = found.skipped_folders
+        hint = (f"; skipped {len(skipped)} folders that are not known objects, e.g. {skipped[:5]}: "
+                "for another layout pass extract.mapping=CSV") if skipped else ""
+        raise FeatureError(f"images={root}: no images found (expected <object>/<image>.<ext> with a suffix in "
+                           f"{sorted(IMAGE_SUFFIXES)}){hint}")
     return found
 
 
@@ -84,7 +88,9 @@ def _from_tree(root: Path, known_objects: set[str] | None) -> Discovery:
         else:
             for file in sorted(path for path in child.rglob("*") if path.is_file()):
                 if file.suffix.lower() in IMAGE_SUFFIXES:
-                    found.entries.append(ImageEntry(file, file.relative_to(root).as_posix(), child.name))
+                    parts = file.relative_to(child).parts
+                    split = parts[0] if len(parts) > 1 and parts[0] in SPLITS else None
+                    found.entries.append(ImageEntry(file, file.relative_to(root).as_posix(), child.name, split))
                 else:
                     found.ignored_files += 1
     return found

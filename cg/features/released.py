@@ -2,8 +2,9 @@
 
 Each file is a nested dict ``[category][object][split][image_name] -> (d,)`` (or (1, d)) tensor or
 array; the three files hold disjoint objects (Housekeep's train 110 / val 27 / test 131 split).
-Image ids become ``<category>/<object>/<split>/<image_name>`` (the release's key path, as in keys.json); the release has no image bytes, so ``image_hashes`` are
-sha256 of each float32 feature row (recorded in ``meta``). Values are kept as released (cast to float32).
+Image ids become ``<category>/<object>/<split>/<image_name>`` (the release's key path, as in
+keys.json). The release has no image bytes, so ``image_hashes`` are sha256 of each float32 feature
+row (recorded in ``meta``). Values are kept as released, cast to float32.
 """
 from __future__ import annotations
 
@@ -123,7 +124,8 @@ def _merge(into: dict, nested: Any, source: str) -> None:
         raise FeatureError(f"{source}: holds a {type(nested).__name__}, expected a dict keyed by category")
     for category, by_object in nested.items():
         if not isinstance(by_object, Mapping):
-            raise FeatureError(f"{source}[{category!r}]: found a {type(by_object).__name__}, expected a dict keyed by object")
+            raise FeatureError(f"{source}[{category!r}]: found a {type(by_object).__name__}, "
+                               "expected a dict keyed by object")
         target = into.setdefault(category, {})
         repeated = sorted(set(target) & set(by_object))
         if repeated:

@@ -116,7 +116,9 @@ def validate(features: ImageFeatures, source: str) -> None:
     dims = {name: getattr(features, name).shape[1] for name in TENSOR_FIELDS}
     if len(set(dims.values())) != 1:
         raise FeatureError(f"{source}: feature widths differ {dims}, expected one d for all")
-    declared = features.meta.get("dim") if isinstance(features.meta, dict) else None
+    if not isinstance(features.meta, dict):
+        raise FeatureError(f"{source}: field 'meta' is {type(features.meta).__name__}, expected a dict")
+    declared = features.meta.get("dim")
     if declared is not None and declared != dims["images"]:
         raise FeatureError(f"{source}: field 'meta.dim' is {declared}, but the features are {dims['images']}-d")
     _check_rows(source, features)

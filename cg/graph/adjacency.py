@@ -6,8 +6,9 @@ and a scatter-based message pass over every edge on every call; at paper scale
 depends on the graph, so it is computed here once, as a sparse CSR tensor that
 :class:`cg.model.layers.PrecomputedGCNConv` multiplies with.
 
-Layout: CSR. Measured on the 2-core CPU (1.22 M nnz, 4,052 nodes, float32) for
-``adj @ h``: CSR 8.9 / 4.3 / 2.7 ms at 256 / 128 / 64 columns, COO 45 / 37 / 34 ms.
+Layout: CSR with int32 indices. Measured on the 2-core CPU (1.22 M nnz, 4,052 nodes,
+float32) for ``adj @ h``: CSR 8.9 / 4.3 / 2.7 ms at 256 / 128 / 64 columns, COO 45 / 37 / 34 ms;
+int64 CSR indices add an index copy per call (~1 ms).
 Torch's built-in backward of either layout re-transposes the matrix on every
 call (60-150 ms); the layer therefore takes the CSR of the transpose
 (:func:`csr_transpose`, computed once) and keeps backward as fast as forward.
@@ -71,14 +72,24 @@ def gcn_normalized_adjacency(
     coo = torch.sparse_coo_tensor(
         torch.stack([target, source]), norm, (num_nodes, num_nodes), check_invariants=False
     )
-    return coo.coalesce().to_sparse_csr()
+    return _int32_csr(coo.coalesce().to_sparse_csr())
 
 
 def csr_transpose(adj: Tensor) -> Tensor:
     """The ``(M, N)`` CSR transpose of an ``(N, M)`` CSR matrix; compute it once, it costs ~80 ms at paper scale."""
     if adj.layout != torch.sparse_csr:
         raise ValueError(f"expected a sparse CSR tensor, got layout {adj.layout}")
-    return adj.to_sparse_coo().t().coalesce().to_sparse_csr()
+    return _int32_csr(adj.to_sparse_coo().t().coalesce().to_sparse_csr())
+
+
+def _int32_csr(csr: Tensor) -> Tensor:
+    """Same matrix with int32 indices where they fit: torch's MKL (LP64) kernels
+    otherwise copy int64 indices to int32 on every product."""
+    if max(csr._nnz(), *csr.shape) >= torch.iinfo(torch.int32).max:
+        return csr
+    return torch.sparse_csr_tensor(
+        csr.crow_indices().int(), csr.col_indices().int(), csr.values(), csr.shape, check_invariants=False
+    )
 
 
 def _validate(edge_index: Tensor, edge_weight: Tensor | None, num_nodes: int) -> None:

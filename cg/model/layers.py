@@ -66,14 +66,16 @@ class PrecomputedGCNConv(torch.nn.Module):
         if self.bias is not None:
             torch.nn.init.zeros_(self.bias)
 
-    def forward(self, x: Tensor, adj: Tensor, adj_t: Tensor | None = None) -> Tensor:
-        """``x (N, in)``, ``adj (N, N)`` from ``gcn_normalized_adjacency``, ``adj_t`` its CSR transpose -> ``(N, out)``.
+    def forward(self, x: Tensor, adj: Tensor | None, adj_t: Tensor | None = None) -> Tensor:
+        """``x (N, in)``, ``adj (N, N)`` from ``gcn_normalized_adjacency`` -> ``(N, out)``.
 
-        Pass ``adj_t=adj`` for a symmetric graph (CLIPGraphs' is) or
-        ``adj_t=csr_transpose(adj)`` otherwise; left out, each backward transposes ``adj``.
+        ``adj_t``: CSR of ``adj.T`` - ``adj`` itself for a symmetric graph (CLIPGraphs'
+        is), ``csr_transpose(adj)`` otherwise; left out, each backward transposes ``adj``.
+        ``adj=None``: ``x`` is already propagated (``propagate(adj, features)``, computed
+        once for constant input features), since ``adj (x W^T) = (adj x) W^T``.
         """
-        out = propagate(adj, self.lin(x), adj_t)
-        return out if self.bias is None else out + self.bias
+        h = self.lin(x) if adj is None else propagate(adj, self.lin(x), adj_t)
+        return h if self.bias is None else h + self.bias
 
     def extra_repr(self) -> str:
         return f"{self.in_channels}, {self.out_channels}, bias={self.bias is not None}"

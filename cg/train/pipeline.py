@@ -92,6 +92,7 @@ def make_model(cfg: DictConfig):
 def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
     """Train the graph network on the training graph, select on val mAP, evaluate the test queries."""
     torch.manual_seed(cfg.seed)
+    torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
     graph = make_graph(cfg, s, generator)

@@ -1,5 +1,5 @@
 # Unseen categories: test objects never appear in training (Housekeep's 110/27/132 object split).
-# protocol.folds=5 protocol.fold=0..4 switches to k folds over objects.
+# protocol.split.folds=5 protocol.split.fold=0..4 switches to k folds over objects.
 split:
   _target_: cg.train.protocol.UnseenObjects
   folds: null

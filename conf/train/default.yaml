@@ -9,3 +9,4 @@ eval_every: 5
 patience: 10  # evaluations without a better val mAP before stopping
 progress: true
 tsne: true
+deterministic: true  # torch's deterministic kernels (GAT's scatter softmax differs run to run without them)

@@ -32,6 +32,16 @@ def test_tree_discovery_skips_unknown_folders_and_counts_other_files(image_tree)
     assert len(discover_images(image_tree, None).entries) == 10  # every folder is an object
 
 
+def test_split_folders_inside_an_object_give_the_split(image_tree):
+    for split in ("train", "other"):
+        (image_tree / "towel" / split).mkdir()
+    (image_tree / "towel" / "0.jpg").rename(image_tree / "towel" / "train" / "0.jpg")
+    (image_tree / "towel" / "1.jpg").rename(image_tree / "towel" / "other" / "1.jpg")
+    found = discover_images(image_tree, {"towel"})
+    assert [(e.image_id, e.split) for e in found.entries] == [
+        ("towel/2.jpg", None), ("towel/other/1.jpg", None), ("towel/train/0.jpg", "train")]
+
+
 def test_empty_or_missing_folder_is_a_clear_error(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(FeatureError, match="images=.*empty: no images found"):

@@ -78,6 +78,7 @@ def test_header_with_a_broken_field_names_it(tmp_path):
     ({"images": torch.full((4, 8), float("nan"))}, "field 'images' holds NaN"),
     ({"meta": {"dim": 9}}, "field 'meta.dim' is 9"),
     ({"meta": {"when": object()}}, "field 'meta' must be a JSON-serialisable dict"),
+    ({"meta": ["model"]}, "field 'meta' is list, expected a dict"),
 ])
 def test_invalid_features_are_not_written(tmp_path, change, message):
     path = tmp_path / "s.safetensors"

@@ -44,7 +44,7 @@ def test_zero_shot_on_unseen_test_objects(real_data, tracking_uri, tmp_path):
 
 
 @pytest.mark.parametrize("override", ["model=mlp", "model=sage", "loss=triplet", "loss=npair", "edges=binary",
-                                      "sampling=object_anchor", "sampling=hard_negative", "protocol.folds=5",
+                                      "sampling=object_anchor", "sampling=hard_negative", "protocol.split.folds=5",
                                       "edges=no_same_room", "inference.rooms=alone", "arch=convnext"])
 def test_each_axis_switches_from_the_command_line(override, real_data, tracking_uri, tmp_path):
     mAP = run(compose_config(["train.epochs=4", *override.split()], tmp_path))
