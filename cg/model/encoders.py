@@ -15,15 +15,27 @@ from cg.model.layers import PrecomputedGCNConv
 
 
 class _Stack(nn.Module):
-    """Layers ``d -> hidden[0] -> ... -> hidden[-1]`` with LeakyReLU and dropout, then a linear head."""
+    """Layers ``d -> hidden[0] -> ... -> hidden[-1]`` with LeakyReLU and dropout, then a linear head.
 
-    def __init__(self, in_dim: int, hidden: list[int], out_dim: int, dropout: float, negative_slope: float):
+    With ``residual=True`` the output is ``x + head(...)`` (so ``out_dim`` must equal ``in_dim``) and the
+    head starts at zero: the untrained network is the identity, i.e. exactly the zero-shot embedding,
+    and training can only move away from it where validation rewards that.
+    """
+
+    def __init__(self, in_dim: int, hidden: list[int], out_dim: int, dropout: float, negative_slope: float,
+                 residual: bool = False):
         super().__init__()
+        if residual and out_dim != in_dim:
+            raise ValueError(f"model.net.residual=true needs out_dim == in_dim, got {out_dim} != {in_dim}")
         widths = [in_dim, *hidden]
         self.convs = nn.ModuleList(self.layer(a, b) for a, b in zip(widths[:-1], widths[1:]))
         self.head = nn.Linear(widths[-1], out_dim)
         self.dropout = nn.Dropout(dropout)
         self.act = nn.LeakyReLU(negative_slope)
+        self.residual = residual
+        if residual:
+            nn.init.zeros_(self.head.weight)
+            nn.init.zeros_(self.head.bias)
 
     def layer(self, in_dim: int, out_dim: int) -> nn.Module:
         raise NotImplementedError
@@ -35,7 +47,7 @@ class _Stack(nn.Module):
         x = data.x
         for conv in self.convs:
             x = self.dropout(self.act(self.propagate(conv, x, data)))
-        return self.head(x)
+        return data.x + self.head(x) if self.residual else self.head(x)
 
 
 class GCNEncoder(_Stack):

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import yaml
 
-from cg.report import baselines
+from cg.report import baselines, unseen
 from cg.report.runs import load_runs
 
-PAGES = {"baselines.md": baselines.build}
+PAGES = {"baselines.md": baselines.build, "unseen.md": unseen.build}
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -49,3 +49,11 @@ def provenance(runs: pd.DataFrame) -> str:
         *[f"- `{c}`" for c in sorted(runs["tags.cg.command"].dropna().unique())],
     ]
     return "\n".join(lines) + "\n"
+
+
+def fmt_mean_std(stats: tuple[float, float, int] | None) -> str:
+    """``0.456 ± 0.012 (n=5)``; ``-`` when there is nothing to show."""
+    if stats is None:
+        return "-"
+    mean, std, n = stats
+    return f"{mean:.3f} ± {std:.3f} (n={n})"

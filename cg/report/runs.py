@@ -34,3 +34,22 @@ def select(runs: pd.DataFrame, **params: str) -> pd.DataFrame:
 def latest(runs: pd.DataFrame) -> pd.Series | None:
     """The newest of ``runs`` (a rerun replaces an older result), or None."""
     return None if runs.empty else runs.iloc[-1]
+
+
+def latest_per(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    """The newest run for each combination of the ``params.<key>`` values (reruns replace older ones)."""
+    if runs.empty:
+        return runs
+    columns = [f"params.{k}" for k in keys]
+    return runs.dropna(subset=columns).drop_duplicates(subset=columns, keep="last")
+
+
+def mean_std(runs: pd.DataFrame, metric: str) -> tuple[float, float, int] | None:
+    """Mean, sample standard deviation (0 for one run) and count of ``metrics.<metric>``, or None."""
+    column = f"metrics.{metric}"
+    if runs.empty or column not in runs:
+        return None
+    values = runs[column].dropna()
+    if values.empty:
+        return None
+    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0, len(values)

@@ -40,7 +40,9 @@ def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optim
 
     The model ends with the weights of its best validation epoch.
     """
-    result = FitResult(0, float("-inf"), 0)
+    # the untrained network is a candidate too: a model that never beats its start on val keeps it
+    result = FitResult(0, validate(model), 0)
+    log({"val_mAP": result.best_val}, 0)
     best_state, stale = copy.deepcopy(model.state_dict()), 0
     progress = tqdm(range(1, cfg.epochs + 1), desc="train", leave=False, disable=not cfg.progress)
     for epoch in progress:

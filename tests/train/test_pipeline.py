@@ -25,7 +25,7 @@ def test_clipgraphs_run_logs_curves_and_artifacts(real_data, tracking_uri, tmp_p
     for key in ("arch", "protocol", "features", "loss", "edges", "sampling", "model", "seed"):
         assert key in found.data.params, key
     assert len(client.get_metric_history(found.info.run_id, "train_loss")) == 10
-    assert len(client.get_metric_history(found.info.run_id, "val_mAP")) == 5
+    assert len(client.get_metric_history(found.info.run_id, "val_mAP")) == 6  # epoch 0 and every 2nd
     assert found.data.metrics["test_n_objects"] == 132
     assert found.data.metrics["nodes_objects"] == 110 and found.data.metrics["nodes_rooms"] == 17
     artifacts = {a.path for a in client.list_artifacts(found.info.run_id)}

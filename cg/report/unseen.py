@@ -1,0 +1,57 @@
+"""reports/unseen.md: unseen categories (Housekeep's object split), text features, per backbone."""
+from __future__ import annotations
+
+import pandas as pd
+
+from cg.report.markdown import fmt_mean_std, provenance, table
+from cg.report.runs import latest_per, mean_std, select
+
+ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
+COLUMNS = [  # (label, method, model): what each column holds
+    ("zero-shot CLIP", "zero_shot", None),
+    ("CLIPGraphs as published (gcn)", "clipgraphs", "gcn"),
+    ("no graph (mlp)", "clipgraphs", "mlp"),
+    ("ours: residual GCN", "clipgraphs", "gcn_residual"),
+]
+KEYS = ["method", "arch", "model", "seed"]
+
+
+def cell_runs(runs: pd.DataFrame, arch: str, method: str, model: str | None) -> pd.DataFrame:
+    chosen = select(runs, method=method, arch=arch, protocol="unseen", features="released_text")
+    chosen = chosen if model is None else select(chosen, model=model)
+    if method == "clipgraphs":  # the paper's recipe in every other axis
+        chosen = select(chosen, loss="clipgraphs", edges="paper", sampling="room_anchor", inference="nodes")
+    return latest_per(chosen, KEYS)
+
+
+def build(runs: pd.DataFrame, paper: dict) -> str:
+    cells = {(arch, label): cell_runs(runs, arch, method, model) for _, arch in ARCHS for label, method, model in COLUMNS}
+    used = pd.concat([c for c in cells.values() if not c.empty]) if any(not c.empty for c in cells.values()) else pd.DataFrame()
+    parts = ["# Unseen categories: test objects never seen in training\n", provenance(used),
+             "Housekeep's object split (110 train / 27 val / 132 test objects), one node per object from the "
+             "released CLIP text embeddings, rooms from room-name embeddings. Mean ± std over seeds of the "
+             "test metric; model selection (early stopping) uses val mAP only.\n"]
+    for metric, title in (("test_mAP", "Test mAP"), ("test_hit1", "Test Hit@1"), ("best_val_mAP", "Val mAP (selection)")):
+        rows = [{"backbone": label, **{col: fmt_mean_std(mean_std(cells[(arch, col)], metric)) for col, _, _ in COLUMNS}}
+                for label, arch in ARCHS]
+        parts += [f"## {title}\n", table(rows)]
+    parts.append(verdict(cells))
+    return "\n".join(parts) + "\n"
+
+
+def verdict(cells: dict) -> str:
+    """One sentence per backbone: does the published recipe / our variant beat zero-shot on test mAP?"""
+    lines = ["## Reading\n"]
+    for label, arch in ARCHS:
+        zero = mean_std(cells[(arch, "zero-shot CLIP")], "test_mAP")
+        if zero is None:
+            lines.append(f"- {label}: not run yet.")
+            continue
+        said = []
+        for column, _, _ in COLUMNS[1:]:
+            stats = mean_std(cells[(arch, column)], "test_mAP")
+            if stats is not None:
+                word = "beats" if stats[0] > zero[0] else "does not beat"
+                said.append(f"{column} {word} zero-shot ({stats[0]:.3f} vs {zero[0]:.3f})")
+        lines.append(f"- {label}: " + ("; ".join(said) if said else "no trained runs yet") + ".")
+    return "\n".join(lines) + "\n"

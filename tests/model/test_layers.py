@@ -1,0 +1,119 @@
+"""PrecomputedGCNConv vs PyG GCNConv (outputs, gradients, state dicts) and a benchmark smoke run."""
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from torch_geometric.nn import GCNConv
+
+from cg.graph.adjacency import csr_transpose, gcn_normalized_adjacency
+from cg.model.layers import PrecomputedGCNConv, propagate
+
+BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "gcn_epoch.py"
+
+
+def _graph(symmetric: bool, seed: int = 0, n: int = 15, e: int = 50) -> tuple[torch.Tensor, torch.Tensor]:
+    generator = torch.Generator().manual_seed(seed)
+    edge_index = torch.randint(0, n, (2, e), generator=generator)
+    weight = 0.1 + torch.rand(e, generator=generator)
+    if symmetric:
+        return torch.cat([edge_index, edge_index.flip(0)], dim=1), torch.cat([weight, weight])
+    return edge_index, weight
+
+
+def _pair(in_dim: int = 6, out_dim: int = 4, add_self_loops: bool = False, bias: bool = True):
+    torch.manual_seed(0)
+    reference = GCNConv(in_dim, out_dim, add_self_loops=add_self_loops, bias=bias)
+    ours = PrecomputedGCNConv(in_dim, out_dim, bias=bias)
+    ours.load_state_dict(reference.state_dict())
+    if bias:  # PyG starts at zero bias; a random one makes the bias path testable.
+        with torch.no_grad():
+            reference.bias.normal_()
+            ours.bias.copy_(reference.bias)
+    return reference, ours
+
+
+@pytest.mark.parametrize("add_self_loops", [False, True])
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_output_and_gradients_match_gcnconv(add_self_loops: bool, symmetric: bool) -> None:
+    edge_index, edge_weight = _graph(symmetric)
+    reference, ours = _pair(add_self_loops=add_self_loops)
+    adj = gcn_normalized_adjacency(edge_index, edge_weight, 15, add_self_loops=add_self_loops)
+    adj_t = adj if symmetric else csr_transpose(adj)
+    x_ref = torch.randn(15, 6, generator=torch.Generator().manual_seed(1)).requires_grad_()
+    x_ours = x_ref.detach().clone().requires_grad_()
+    out_ref, out_ours = reference(x_ref, edge_index, edge_weight), ours(x_ours, adj, adj_t)
+    torch.testing.assert_close(out_ours, out_ref, rtol=1e-5, atol=1e-6)
+    upstream = torch.randn_like(out_ref)
+    out_ref.backward(upstream)
+    out_ours.backward(upstream)
+    torch.testing.assert_close(x_ours.grad, x_ref.grad, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(ours.lin.weight.grad, reference.lin.weight.grad, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(ours.bias.grad, reference.bias.grad, rtol=1e-5, atol=1e-6)
+
+
+def test_backward_without_adj_t_transposes() -> None:
+    edge_index, edge_weight = _graph(symmetric=False, seed=2)
+    adj = gcn_normalized_adjacency(edge_index, edge_weight, 15)
+    h = torch.randn(15, 3, requires_grad=True)
+    upstream = torch.randn(15, 3)
+    propagate(adj, h).backward(upstream)
+    torch.testing.assert_close(h.grad, adj.to_dense().T @ upstream)
+
+
+def test_propagate_gradcheck_double() -> None:
+    edge_index, edge_weight = _graph(symmetric=False, seed=3, n=6, e=15)
+    adj = gcn_normalized_adjacency(edge_index, edge_weight.double(), 6)
+    h = torch.randn(6, 2, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda t: propagate(adj, t, csr_transpose(adj)), (h,))
+
+
+def test_dense_adjacency_and_preprop_paths_agree() -> None:
+    edge_index, edge_weight = _graph(symmetric=True, seed=4)
+    adj = gcn_normalized_adjacency(edge_index, edge_weight, 15)
+    _, ours = _pair()
+    x = torch.randn(15, 6)
+    sparse_out = ours(x, adj, adj)
+    torch.testing.assert_close(ours(x, adj.to_dense()), sparse_out)
+    torch.testing.assert_close(ours(propagate(adj, x), None), sparse_out, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("bias", [True, False])
+def test_gcnconv_state_dict_loads_by_name(bias: bool) -> None:
+    torch.manual_seed(0)
+    pyg = torch.nn.ModuleDict({"conv1": GCNConv(8, 5, bias=bias), "conv2": GCNConv(5, 3, bias=bias)})
+    ours = torch.nn.ModuleDict({"conv1": PrecomputedGCNConv(8, 5, bias=bias), "conv2": PrecomputedGCNConv(5, 3, bias=bias)})
+    state = pyg.state_dict()
+    assert set(ours.state_dict()) == set(state)
+    ours.load_state_dict(state, strict=True)
+    assert torch.equal(ours["conv1"].lin.weight, pyg["conv1"].lin.weight)
+    assert ours["conv1"].lin.weight.shape == (5, 8)
+
+
+def test_init_is_glorot_weight_and_zero_bias() -> None:
+    torch.manual_seed(0)
+    layer = PrecomputedGCNConv(300, 100)
+    bound = math.sqrt(6 / (300 + 100))
+    assert layer.lin.weight.abs().max() <= bound
+    assert layer.lin.weight.abs().max() > 0.95 * bound
+    assert layer.lin.weight.std().item() == pytest.approx(bound / math.sqrt(3), rel=0.02)
+    assert torch.equal(layer.bias, torch.zeros(100))
+
+
+def test_benchmark_smoke(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = importlib.util.spec_from_file_location("gcn_epoch", BENCHMARK)
+    module = importlib.util.module_from_spec(spec)
+    # dataclasses look their module up in sys.modules while the file executes.
+    monkeypatch.setitem(sys.modules, "gcn_epoch", module)
+    spec.loader.exec_module(module)
+    result = module.main(["--smoke"])
+    printed = capsys.readouterr().out
+    for word in ("harness", "pyg", "dense", "speedup", "s/epoch"):
+        assert word in printed
+    assert set(result["diffs"]) == {"harness", "no_ax", "dense"}
+    assert max(result["diffs"].values()) <= 1e-4
+    assert all(t["epoch_s"] > 0 for t in result["timings"].values())
