@@ -92,3 +92,24 @@ class MLPEncoder(_Stack):
 
     def propagate(self, conv, x, data):
         return conv(x)
+
+
+class PropagationEncoder(nn.Module):
+    """Ours: ``z = x + a * (Â^hops x)``, one learned scalar ``a`` that starts at ``init_mix``.
+
+    Queries at inference see only themselves (``Â = I``), so they keep their CLIP embedding up to
+    scale; rooms in the training graph absorb the features of their objects through the GCN-normalised
+    adjacency. At ``a = 0`` this is zero-shot CLIP, so early stopping on val can only pick a mix that
+    validation prefers. ``in_dim`` is accepted for a uniform config and not used.
+    """
+
+    def __init__(self, in_dim: int, hops: int = 1, init_mix: float = 0.0):
+        super().__init__()
+        self.hops = hops
+        self.mix = nn.Parameter(torch.tensor(float(init_mix)))
+
+    def forward(self, data: Data) -> torch.Tensor:
+        h = data.x
+        for _ in range(self.hops):
+            h = data.adj @ h
+        return data.x + self.mix * h

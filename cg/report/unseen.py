@@ -12,6 +12,7 @@ COLUMNS = [  # (label, method, model): what each column holds
     ("CLIPGraphs as published (gcn)", "clipgraphs", "gcn"),
     ("no graph (mlp)", "clipgraphs", "mlp"),
     ("ours: residual GCN", "clipgraphs", "gcn_residual"),
+    ("ours: propagation", "clipgraphs", "propagation"),
 ]
 KEYS = ["method", "arch", "model", "seed"]
 
