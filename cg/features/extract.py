@@ -23,7 +23,7 @@ import cg
 from cg.features.cache import FeatureCache
 from cg.features.encoders import ClipEncoder, EncoderSpec, load_encoder, weights_id
 from cg.features.errors import FeatureError
-from cg.features.images import Discovery, ImageEntry, UnreadableImage, decode_rgb, discover_images, sha256_hex
+from cg.features.images import ImageEntry, UnreadableImage, decode_rgb, discover_images, sha256_hex
 from cg.features.store import ImageFeatures, store_stem, write_store
 
 log = logging.getLogger(__name__)
@@ -95,54 +95,78 @@ def extract_features(cfg: DictConfig) -> ExtractSummary:
         raise FeatureError(f"config: {err}") from err
 
 
+@dataclass(frozen=True)
+class _Settings:
+    """The validated ``extract.*`` values (and ``images``) one run uses."""
+
+    images: str
+    objects: list[str] | None  # None: every top-level folder is an object
+    rooms: list[str]
+    templates: dict[str, list[str]]
+    batch_size: int
+    workers: int
+    max_pixels: int | None
+    mapping: str | None
+    cache_dir: Path
+
+    @classmethod
+    def of(cls, cfg: DictConfig) -> _Settings:
+        if not cfg.images:
+            raise FeatureError("images=DIR is required: an image folder laid out as <object>/<image>.<ext>")
+        x = cfg.extract
+        return cls(
+            images=str(cfg.images), objects=_names(x.objects, "objects"), rooms=_names(x.rooms, "rooms"),
+            templates={key: _templates(x[key], key) for key in ("room_templates", "object_templates")},
+            batch_size=_positive(x.batch_size, "batch_size"), workers=_positive(x.workers, "workers"),
+            max_pixels=None if x.max_pixels is None else _positive(x.max_pixels, "max_pixels"),
+            mapping=x.mapping, cache_dir=Path(x.cache_dir))
+
+
 def _extract(cfg: DictConfig) -> ExtractSummary:
-    if not cfg.images:
-        raise FeatureError("images=DIR is required: an image folder laid out as <object>/<image>.<ext>")
-    x = cfg.extract
-    object_names, room_names = _names(x.objects, "objects"), _names(x.rooms, "rooms")
-    found = discover_images(cfg.images, set(object_names) if object_names else None, x.mapping)
-    object_names = object_names or sorted({entry.object for entry in found.entries})
-    templates = {key: _templates(x[key], key) for key in ("room_templates", "object_templates")}
-    batch_size, workers = _positive(x.batch_size, "batch_size"), _positive(x.workers, "workers")
-    max_pixels = None if x.max_pixels is None else _positive(x.max_pixels, "max_pixels")
+    settings = _Settings.of(cfg)
+    found = discover_images(settings.images, set(settings.objects) if settings.objects else None, settings.mapping)
     encoder = load_encoder(encoder_spec(cfg))
-    rooms = encoder.encode_texts(room_names, templates["room_templates"], batch_size)
+    rooms = encoder.encode_texts(settings.rooms, settings.templates["room_templates"], settings.batch_size)
     if cfg.arch.dim is not None and rooms.shape[1] != cfg.arch.dim:
         raise FeatureError(f"arch.dim={cfg.arch.dim}, but {cfg.arch.model} gives {rooms.shape[1]}-d features")
-    cache = FeatureCache(Path(x.cache_dir) / encoder.key, encoder.key)
-    rows, encoded, skipped = _encode_images(found.entries, encoder, cache, batch_size, workers, max_pixels)
+    cache = FeatureCache(settings.cache_dir / encoder.key, encoder.key)
+    rows, encoded, skipped = _encode_images(found.entries, encoder, cache, settings)
     if not rows:
-        raise FeatureError(f"images={cfg.images}: none of the {len(found.entries)} images could be read")
-    features = ImageFeatures(
-        images=torch.stack([row.feature for row in rows]),
-        image_objects=[row.entry.object for row in rows], image_ids=[row.entry.image_id for row in rows],
-        image_hashes=[row.content_hash for row in rows], image_splits=[row.entry.split for row in rows],
-        rooms=rooms, room_names=room_names,
-        object_text=encoder.encode_texts(object_names, templates["object_templates"], batch_size),
-        object_names=object_names,
-        meta={**encoder.meta(), "dim": rooms.shape[1], **templates, "source": "extract",
-              "images": str(cfg.images), "mapping": x.mapping, "image_hashes": "sha256 of the image file"},
-    )
-    summary = _summary(store_path(cfg, encoder.weights_id), found, len(rows), encoded, skipped)
+        raise FeatureError(f"images={settings.images}: none of the {len(found.entries)} images could be read")
+    features = _assemble(rows, rooms, encoder, settings, settings.objects or sorted({e.object for e in found.entries}))
+    summary = ExtractSummary(store_path(cfg, encoder.weights_id), len(rows), encoded, len(rows) - encoded, skipped,
+                             found.skipped_folders, found.ignored_files)
     write_store(summary.store, features)
+    if found.skipped_folders:
+        log.warning("skipped %d folders that are not known objects: %s", len(found.skipped_folders),
+                    found.skipped_folders[:10])
     log.info("%s: %d images (%d encoded, %d from the cache), %d unreadable skipped", summary.store,
              summary.images, summary.encoded, summary.reused, len(summary.skipped))
     return summary
 
 
-def _summary(store: Path, found: Discovery, kept: int, encoded: int, skipped: list[tuple[str, str]]) -> ExtractSummary:
-    if found.skipped_folders:
-        log.warning("skipped %d folders that are not known objects: %s", len(found.skipped_folders),
-                    found.skipped_folders[:10])
-    return ExtractSummary(store, kept, encoded, kept - encoded, skipped, found.skipped_folders, found.ignored_files)
+def _assemble(rows: list[_Prepared], rooms: torch.Tensor, encoder: ClipEncoder, settings: _Settings,
+              object_names: list[str]) -> ImageFeatures:
+    """The store's content: image rows in discovery order, room text (R, d), object text (O, d), provenance."""
+    templates = settings.templates
+    return ImageFeatures(
+        images=torch.stack([row.feature for row in rows]),
+        image_objects=[row.entry.object for row in rows], image_ids=[row.entry.image_id for row in rows],
+        image_hashes=[row.content_hash for row in rows], image_splits=[row.entry.split for row in rows],
+        rooms=rooms, room_names=settings.rooms,
+        object_text=encoder.encode_texts(object_names, templates["object_templates"], settings.batch_size),
+        object_names=object_names,
+        meta={**encoder.meta(), "dim": rooms.shape[1], **templates, "source": "extract",
+              "images": settings.images, "mapping": settings.mapping, "image_hashes": "sha256 of the image file"},
+    )
 
 
-def _encode_images(entries: list[ImageEntry], encoder: ClipEncoder, cache: FeatureCache, batch_size: int,
-                   workers: int, max_pixels: int | None) -> tuple[list[_Prepared], int, list[tuple[str, str]]]:
+def _encode_images(entries: list[ImageEntry], encoder: ClipEncoder, cache: FeatureCache,
+                   settings: _Settings) -> tuple[list[_Prepared], int, list[tuple[str, str]]]:
     """Features for every readable entry (in order), how many were encoded now, and the skipped ones."""
-    prepare = partial(_prepare, cache=cache, preprocess=encoder.preprocess, max_pixels=max_pixels)
-    rows, skipped, encoded = [], [], 0
-    with ThreadPoolExecutor(workers) as pool, tqdm(total=len(entries), unit="img", disable=None) as bar:
+    prepare = partial(_prepare, cache=cache, preprocess=encoder.preprocess, max_pixels=settings.max_pixels)
+    rows, skipped, encoded, batch_size = [], [], 0, settings.batch_size
+    with ThreadPoolExecutor(settings.workers) as pool, tqdm(total=len(entries), unit="img", disable=None) as bar:
         for start in range(0, len(entries), batch_size):
             # One batch at a time bounds memory: decoded pixels never pile up ahead of the model.
             chunk = list(pool.map(prepare, entries[start:start + batch_size]))
