@@ -3,11 +3,13 @@
 Builds a generated graph shaped like the paper's (17 rooms, 269 objects x 15
 images, self / same-object / same-room / object-room edges), trains the paper's
 model (3 GCN layers d->256->128->64, LeakyReLU 0.2 + dropout 0.4 between, then
-Linear 64->128) three ways with identical weights, and prints one table:
+Linear 64->128) four ways with identical weights, and prints one table:
 
-  harness  normalisation once (``gcn_normalized_adjacency``) + ``PrecomputedGCNConv``
+  harness  normalisation once (``gcn_normalized_adjacency``) + ``PrecomputedGCNConv``, and
+           conv1's propagation of the constant input features (adj @ x) done once too
+  no_ax    harness without that: every layer multiplies by the CSR adjacency each epoch
+  dense    the same normalised adjacency as a dense (N, N) matrix, every layer
   pyg      ``GCNConv(cached=False, add_self_loops=False)``: normalises and scatters every forward
-  dense    the same normalised adjacency as a dense (N, N) matrix
 
     python benchmarks/gcn_epoch.py                # paper scale
     python benchmarks/gcn_epoch.py --smoke        # tiny graph, seconds
@@ -19,6 +21,7 @@ import copy
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
@@ -95,9 +98,6 @@ def generate_graph(
     )
 
 
-Variant = tuple["GCNStack", Tensor, tuple, tuple, float]  # model, input, conv1 args, conv2/3 args, setup s
-
-
 class GCNStack(torch.nn.Module):
     """conv1..conv3 (LeakyReLU 0.2 + dropout 0.4 after each) then ``head``: (N, dim) -> (N, 128)."""
 
@@ -117,6 +117,16 @@ class GCNStack(torch.nn.Module):
         return self.head(x)
 
 
+class Variant(NamedTuple):
+    """A model with its input and the graph arguments its convolutions take after their input."""
+
+    model: GCNStack
+    x: Tensor
+    first: tuple  # conv1's graph arguments
+    rest: tuple  # conv2's and conv3's
+    setup_s: float  # one-off graph preprocessing
+
+
 def room_loss(out: Tensor, node_room: Tensor, train_rows: Tensor) -> Tensor:
     """Cross-entropy of object-node vs room-node embedding similarities on the training object rows."""
     n_obj = node_room.numel()
@@ -126,7 +136,7 @@ def room_loss(out: Tensor, node_room: Tensor, train_rows: Tensor) -> Tensor:
 
 def time_training(variant: Variant, data: SyntheticGraph, epochs: int, seed: int) -> dict[str, float]:
     """Seconds per epoch over ``epochs`` after one warm-up: mean total, min total, mean forward(+loss), mean backward+step."""
-    model, x, first, rest, _ = variant
+    model = variant.model
     torch.manual_seed(seed)
     train_rows = torch.randperm(data.node_room.numel())[: int(0.8 * data.node_room.numel())]
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
@@ -135,7 +145,7 @@ def time_training(variant: Variant, data: SyntheticGraph, epochs: int, seed: int
     for _ in range(epochs + 1):
         start = time.perf_counter()
         optimizer.zero_grad(set_to_none=True)
-        loss = room_loss(model(x, first, rest), data.node_room, train_rows)
+        loss = room_loss(model(variant.x, variant.first, variant.rest), data.node_room, train_rows)
         middle = time.perf_counter()
         loss.backward()
         optimizer.step()
@@ -166,12 +176,14 @@ def build_variants(data: SyntheticGraph) -> dict[str, Variant]:
     models = {name: GCNStack(PrecomputedGCNConv, dim) for name in ("harness", "no_ax", "dense")}
     for model in models.values():
         model.load_state_dict(pyg.state_dict())
+    dense = adj.to_dense()
+    edges = (data.edge_index, data.edge_weight)
     # adj_t = adj: the graph is symmetric (checked above), so backward reuses the matrix.
     return {
-        "harness": (models["harness"], ax, (None,), (adj, adj), normalise_s + propagate_x_s),
-        "no_ax": (models["no_ax"], data.x, (adj, adj), (adj, adj), normalise_s),
-        "dense": (models["dense"], data.x, (adj.to_dense(),), (adj.to_dense(),), normalise_s),
-        "pyg": (pyg, data.x, (data.edge_index, data.edge_weight), (data.edge_index, data.edge_weight), 0.0),
+        "harness": Variant(models["harness"], ax, (None,), (adj, adj), normalise_s + propagate_x_s),
+        "no_ax": Variant(models["no_ax"], data.x, (adj, adj), (adj, adj), normalise_s),
+        "dense": Variant(models["dense"], data.x, (dense,), (dense,), normalise_s),
+        "pyg": Variant(pyg, data.x, edges, edges, 0.0),
     }
 
 
@@ -179,8 +191,8 @@ def output_diffs(variants: dict[str, Variant]) -> dict[str, float]:
     """Max |eval-mode output - pyg's| per variant, all with the same weights."""
     outputs = {}
     with torch.no_grad():
-        for name, (model, x, first, rest, _) in variants.items():
-            outputs[name] = model.eval()(x, first, rest)
+        for name, v in variants.items():
+            outputs[name] = v.model.eval()(v.x, v.first, v.rest)
     return {name: (out - outputs["pyg"]).abs().max().item() for name, out in outputs.items() if name != "pyg"}
 
 
@@ -231,14 +243,14 @@ def main(argv: Sequence[str] | None = None) -> dict[str, object]:
     args = parse_args(argv)
     data = generate_graph(args.objects, args.images_per_object, args.rooms, args.dim, args.seed)
     variants = build_variants(data)
-    initial = {name: copy.deepcopy(variant[0].state_dict()) for name, variant in variants.items()}
+    initial = {name: copy.deepcopy(variant.model.state_dict()) for name, variant in variants.items()}
     timings = {}
     # pyg last: its GB-sized message tensors leave the allocator in a state that slows later runs.
     for name, variant in variants.items():
         epochs = args.pyg_epochs if name == "pyg" else args.epochs
-        timings[name] = time_training(variant, data, epochs, args.seed) | {"setup_s": variant[4]}
+        timings[name] = time_training(variant, data, epochs, args.seed) | {"setup_s": variant.setup_s}
     for name, variant in variants.items():
-        variant[0].load_state_dict(initial[name])
+        variant.model.load_state_dict(initial[name])
     diffs = output_diffs(variants)
     print_report(data, timings, diffs)
     if args.profile:

@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args.run(args, overrides)
     except FeatureError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)  # one line, even for wrapped messages
         return 2
     return 0
 

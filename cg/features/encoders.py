@@ -54,18 +54,21 @@ class ClipEncoder:
     device: torch.device
     precision: str
     weights_id: str
+    quick_gelu: bool
     spec: EncoderSpec
 
     @property
     def key(self) -> str:
-        """Filesystem-safe id of everything that changes the features: model, weights, precision, size."""
-        return f"{store_stem(self.spec.model, self.weights_id, self.spec.image_size)}__{self.precision}"
+        """Filesystem-safe id of all that changes the features: model, weights, size, precision, activation."""
+        gelu = "__quickgelu" if self.quick_gelu else ""
+        return f"{store_stem(self.spec.model, self.weights_id, self.spec.image_size)}__{self.precision}{gelu}"
 
     def meta(self) -> dict[str, Any]:
         """Provenance recorded in the store."""
-        return {"model": self.spec.model, "pretrained": None if self.spec.weights else self.spec.pretrained,
-                "weights": self.spec.weights, "weights_id": self.weights_id, "image_size": self.spec.image_size,
-                "precision": self.precision, "random_init": self.weights_id.startswith("random-init"),
+        spec = self.spec
+        return {"model": spec.model, "pretrained": None if spec.weights else spec.pretrained, "weights": spec.weights,
+                "weights_id": self.weights_id, "image_size": spec.image_size, "precision": self.precision,
+                "quick_gelu": self.quick_gelu, "random_init": self.weights_id.startswith("random-init"),
                 "open_clip": open_clip.__version__}
 
     def encode_images(self, batch: torch.Tensor) -> torch.Tensor:
@@ -103,7 +106,9 @@ def load_encoder(spec: EncoderSpec) -> ClipEncoder:
     if spec.weights and spec.pretrained:
         log.info("arch.weights=%s is used instead of arch.pretrained=%s", spec.weights, spec.pretrained)
     _check_names(spec.model, pretrained)
-    model, preprocess = _create(spec.model, pretrained, spec.image_size, spec.seed)
+    # A weights file stands in for the tag's weights, so it takes the tag's activation too.
+    gelu = quick_gelu(spec.model, spec.pretrained)
+    model, preprocess = _create(spec.model, pretrained, spec.image_size, spec.seed, gelu)
     if spec.weights:
         load_weights_file(model, Path(spec.weights))
     elif not pretrained:
@@ -111,7 +116,7 @@ def load_encoder(spec: EncoderSpec) -> ClipEncoder:
                     spec.model, spec.seed)
     model.to(device).eval()
     tokenizer = open_clip.get_tokenizer(spec.model)
-    return ClipEncoder(model, preprocess, tokenizer, device, precision, weights_id(spec), spec)
+    return ClipEncoder(model, preprocess, tokenizer, device, precision, weights_id(spec), gelu, spec)
 
 
 def weights_id(spec: EncoderSpec) -> str:
@@ -156,14 +161,21 @@ def _check_names(model: str, pretrained: str | None) -> None:
                            f"{_HUB_HINT}")
 
 
+def quick_gelu(model: str, tag: str | None) -> bool:
+    """Whether ``tag``'s weights need QuickGELU, which open_clip does not switch on by itself (RN50/openai)."""
+    if not tag or model.startswith(SCHEMAS):
+        return False
+    return bool(open_clip.get_pretrained_cfg(model, tag).get("quick_gelu"))
 
-def _create(model: str, pretrained: str | None, image_size: int | None, seed: int) -> tuple[torch.nn.Module, Any]:
+
+def _create(model: str, pretrained: str | None, image_size: int | None, seed: int,
+            gelu: bool) -> tuple[torch.nn.Module, Any]:
     # A private RNG keeps a random init reproducible without reseeding the caller's generator.
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         try:
             built, _, preprocess = open_clip.create_model_and_transforms(
-                model, pretrained=pretrained, force_image_size=image_size)
+                model, pretrained=pretrained, force_image_size=image_size, force_quick_gelu=gelu)
         except (RuntimeError, OSError, ValueError) as err:
             if pretrained:
                 raise FeatureError(f"arch.pretrained={pretrained!r} for {model}: could not load ({err}); "
@@ -182,8 +194,8 @@ def load_weights_file(model: torch.nn.Module, path: Path) -> None:
         raise FeatureError(f"arch.weights={path}: not a tensors-only state dict ({type(err).__name__}: {err})") from err
     if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
         state = state["state_dict"]  # open_clip training checkpoints wrap the weights
-    if not isinstance(state, dict):
-        raise FeatureError(f"arch.weights={path}: holds a {type(state).__name__}, expected a state dict")
+    if not isinstance(state, dict) or not all(isinstance(key, str) for key in state):
+        raise FeatureError(f"arch.weights={path}: holds a {type(state).__name__}, expected a state dict (str keys)")
     state = {key.removeprefix("module."): value for key, value in state.items()}
     try:
         result = model.load_state_dict(state, strict=False)

@@ -65,7 +65,9 @@ def compose_config(overrides: list[str]) -> DictConfig:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             return compose("config", overrides=list(overrides))
     except (HydraException, ValueError) as err:
-        raise FeatureError(f"config {CONF_DIR}/config.yaml with {list(overrides)}: {err}") from err
+        # Hydra appends its config search path on further lines; the first line says what is wrong.
+        first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise FeatureError(f"config {CONF_DIR}/config.yaml with {list(overrides)}: {first_line}") from err
 
 
 def encoder_spec(cfg: DictConfig) -> EncoderSpec:
@@ -170,13 +172,7 @@ def _encode_images(entries: list[ImageEntry], encoder: ClipEncoder, cache: Featu
         for start in range(0, len(entries), batch_size):
             # One batch at a time bounds memory: decoded pixels never pile up ahead of the model.
             chunk = list(pool.map(prepare, entries[start:start + batch_size]))
-            pending = [row for row in chunk if row.pixels is not None]
-            if pending:
-                batch = encoder.encode_images(torch.stack([row.pixels for row in pending]))
-                for row, feature in zip(pending, batch):
-                    row.feature, row.pixels = feature, None
-                cache.add({row.content_hash: row.feature for row in pending})
-                encoded += len(pending)
+            encoded += _encode_pending(chunk, encoder, cache)
             for row in chunk:
                 if row.error:
                     log.warning("skipped %s: %s", row.entry.path, row.error)
@@ -184,6 +180,17 @@ def _encode_images(entries: list[ImageEntry], encoder: ClipEncoder, cache: Featu
             rows.extend(row for row in chunk if row.feature is not None)
             bar.update(len(chunk))
     return rows, encoded, skipped
+
+
+def _encode_pending(chunk: list[_Prepared], encoder: ClipEncoder, cache: FeatureCache) -> int:
+    """Encode the rows that have pixels, cache their features (one shard), and return how many."""
+    pending = [row for row in chunk if row.pixels is not None]
+    if pending:
+        batch = encoder.encode_images(torch.stack([row.pixels for row in pending]))
+        for row, feature in zip(pending, batch):
+            row.feature, row.pixels = feature, None  # drop the pixels: only features are kept for the run
+        cache.add({row.content_hash: row.feature for row in pending})
+    return len(pending)
 
 
 def _prepare(entry: ImageEntry, cache: FeatureCache, preprocess: Callable[[Any], torch.Tensor],

@@ -1,6 +1,6 @@
 """Node features for the knowledge graph: the ``features=`` axis.
 
-A source returns ``NodeFeatures``: one row per object node (one per object for text, one per image
+A source is called with the composed config and returns ``NodeFeatures``: one row per object node (one per object for text, one per image
 for images), the room nodes' features and the objects' text features (for text queries at inference).
 """
 from __future__ import annotations
@@ -41,7 +41,7 @@ class ReleasedText:
 
     embeddings: str
 
-    def __call__(self) -> NodeFeatures:
+    def __call__(self, cfg=None) -> NodeFeatures:
         objects, rooms = data.text_embeddings(self.embeddings)
         names = data.objects()
         return NodeFeatures(objects, torch.arange(len(names)), [None] * len(names), rooms, objects,
@@ -50,25 +50,38 @@ class ReleasedText:
 
 @dataclass
 class ImageStoreFeatures:
-    """One node per image, read from a feature store (``python -m cg.features extract`` writes it)."""
+    """One node per image, read from a feature store.
 
-    store: str
+    ``store=None`` means the store that ``python -m cg.features extract`` writes for ``cfg.arch``. When
+    ``cfg.images`` names an image folder, extraction runs first: it is resumable, so only new or changed
+    images are encoded. Without a folder the store must exist already.
+    """
 
-    def __call__(self) -> NodeFeatures:
+    store: str | None = None
+
+    def __call__(self, cfg) -> NodeFeatures:
+        from cg.features.errors import FeatureError
+        from cg.features.extract import extract_features, store_path
         from cg.features.store import read_store
 
-        store = read_store(Path(self.store))
+        if cfg.images:
+            extract_features(cfg)
+        path = Path(self.store) if self.store else store_path(cfg)
+        if not path.is_file():
+            raise FeatureError(f"features=images: no feature store at {path}; pass images=DIR to extract it, "
+                               "or run python -m cg.features extract (or import-released) first")
+        store = read_store(path)
         known = set(data.objects())
         unknown = sorted((set(store.object_names) | set(store.image_objects)) - known)
         if unknown:
-            raise ValueError(f"feature store {self.store}: objects {unknown[:5]} are not in objects.txt")
+            raise ValueError(f"feature store {path}: objects {unknown[:5]} are not in objects.txt")
         if store.room_names != data.rooms():
-            raise ValueError(f"feature store {self.store}: room rows {store.room_names} must follow rooms.txt")
+            raise ValueError(f"feature store {path}: room rows {store.room_names} must follow rooms.txt")
         index = {n: i for i, n in enumerate(store.object_names)}
         missing = sorted(set(store.image_objects) - set(index))
         if missing:
-            raise ValueError(f"feature store {self.store}: images of {missing[:5]} have no object text row")
+            raise ValueError(f"feature store {path}: images of {missing[:5]} have no object text row")
         node_object = torch.tensor([index[o] for o in store.image_objects])
         return NodeFeatures(store.images, node_object, list(store.image_splits), store.rooms, store.object_text,
                             list(store.object_names), store.room_names,
-                            f"image features from {self.store} ({store.meta.get('model')})")
+                            f"image features from {path} ({store.meta.get('model')})")

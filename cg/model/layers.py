@@ -11,7 +11,7 @@ class _CsrMatmul(torch.autograd.Function):
     """``adj @ h`` for a constant CSR ``adj``; backward multiplies by a given CSR transpose.
 
     Torch's own backward for sparse @ dense re-transposes ``adj`` on every call,
-    which at paper scale costs 7-20x the forward product.
+    which at paper scale costs 10-50x the forward product.
     """
 
     @staticmethod

@@ -53,7 +53,7 @@ class Tracker:
     def log_file(self, path: Path, artifact_dir: str | None = None) -> None:
         self.client.log_artifact(self.run_id, str(path), artifact_dir)
 
-    def log_dir(self, path: Path, artifact_dir: str) -> None:
+    def log_dir(self, path: Path, artifact_dir: str | None) -> None:
         self.client.log_artifacts(self.run_id, str(path), artifact_dir)
 
     def artifact_dir(self) -> tempfile.TemporaryDirectory:

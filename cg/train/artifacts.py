@@ -9,7 +9,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 import torch  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
 from sklearn.manifold import TSNE  # noqa: E402
+
+from cg.train.inference import room_embeddings  # noqa: E402
 
 
 def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[str], n_objects: int, seed: int = 0):
@@ -30,16 +33,24 @@ def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[
     return figure
 
 
-def log_training_artifacts(tracker, model, graph, setup, objects: torch.Tensor, scores: torch.Tensor, tsne: bool) -> None:
-    """Checkpoint (state dict), test affinity matrix (CSV) and, if asked, the t-SNE PNG."""
+def predictor_bundle(cfg, model, rooms: torch.Tensor, room_names: list[str]) -> dict:
+    """Everything ``python -m cg.predict`` needs, loadable with ``torch.load(weights_only=True)``:
+    the weights, the network's config, the room embeddings ``(R, D)`` and the run's resolved config."""
+    return {"state_dict": model.state_dict(), "net": OmegaConf.to_container(cfg.model.net, resolve=True),
+            "rooms": rooms, "room_names": list(room_names), "config": OmegaConf.to_yaml(cfg, resolve=True)}
+
+
+def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Tensor, scores: torch.Tensor) -> None:
+    """Checkpoint (state dict), predictor bundle, test affinity matrix (CSV) and, if asked, the t-SNE PNG."""
     names = [setup.features.objects[i] for i in objects.tolist()]
     tracker.log_table(pd.DataFrame(scores.numpy(), index=names, columns=setup.features.room_names),
                       "test_affinity.csv", index=True)
+    rooms = room_embeddings(model, graph, cfg.inference.rooms)
     with tracker.artifact_dir() as tmp:
-        path = Path(tmp) / "model.pt"
-        torch.save(model.state_dict(), path)
-        tracker.log_file(path)
-    if tsne:
+        torch.save(model.state_dict(), Path(tmp) / "model.pt")
+        torch.save(predictor_bundle(cfg, model, rooms, setup.features.room_names), Path(tmp) / "predictor.pt")
+        tracker.log_dir(Path(tmp), None)
+    if cfg.train.tsne:
         n = len(graph.node_object)
         embeddings = graph_embeddings(model, graph)
         rooms = torch.cat([graph.node_room, torch.arange(len(graph.room_nodes))])

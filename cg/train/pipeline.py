@@ -48,7 +48,7 @@ class Setup:
 
 
 def setup(cfg: DictConfig) -> Setup:
-    features = instantiate(cfg.features.source)()
+    features = instantiate(cfg.features.source)(cfg)
     split = instantiate(cfg.protocol.split)(features)
     truth_of, rooms = data.ground_truth(), data.rooms()
     object_room = torch.tensor([rooms.index(truth_of[o]) for o in features.objects])
@@ -111,5 +111,5 @@ def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
     tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val, "epochs_run": result.epochs_run})
     objects, scores = scores_of(model, s.split.test)
     evaluation = s.evaluate(objects, scores, cfg.evaluate.ties)
-    log_training_artifacts(tracker, model, graph, s, objects, scores, cfg.train.tsne)
+    log_training_artifacts(tracker, cfg, model, graph, s, objects, scores)
     return evaluation

@@ -115,13 +115,17 @@ def test_unknown_tag_fails_fast_with_the_valid_tags_and_the_way_out(make_cfg, im
 
 
 def test_a_failed_hub_download_says_how_to_work_offline(make_cfg, image_tree, monkeypatch):
-    def offline(*_args, **_kwargs):
+    calls = []
+
+    def offline(*args, **kwargs):
+        calls.append((args, kwargs))
         raise RuntimeError("Failed to download weights for tag 'openai': no network")
 
     monkeypatch.setattr("open_clip.create_model_and_transforms", offline)
     with pytest.raises(FeatureError, match="arch.pretrained='openai' for RN50: could not load .*no network.*"
                                            "Hugging Face.*arch.weights="):
         extract_features(make_cfg(f"images={image_tree}", "arch.model=RN50", "arch.pretrained=openai", tiny=False))
+    assert calls[0][1]["force_quick_gelu"]  # OpenAI's RN50 weights were trained with QuickGELU
 
 
 @pytest.mark.parametrize("override, message", [
