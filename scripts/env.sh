@@ -9,14 +9,14 @@ if [ ! -f "$CG_VENV/.complete" ]; then
   echo "building the environment in $CG_VENV (about 2 minutes)"
   rm -rf "$CG_VENV"
   python3.11 -m venv "$CG_VENV"
-  "$CG_VENV/bin/pip" install -q --upgrade pip
+  "$CG_VENV/bin/pip" install -q --upgrade pip 2> >(grep -v "is ignored: it is neither" >&2)
   # dependencies only: the code runs from this checkout (python -m from the repo root)
   "$CG_VENV/bin/python" - <<'PY' > "$CG_VENV/requirements.txt"
 import tomllib
 project = tomllib.load(open("pyproject.toml", "rb"))["project"]
 print("\n".join(project["dependencies"] + project["optional-dependencies"]["dev"]))
 PY
-  "$CG_VENV/bin/pip" install -q -r "$CG_VENV/requirements.txt"
+  "$CG_VENV/bin/pip" install -q -r "$CG_VENV/requirements.txt" 2> >(grep -v "is ignored: it is neither" >&2)
   touch "$CG_VENV/.complete"
 fi
 export PATH="$CG_VENV/bin:$PATH"

@@ -5,7 +5,7 @@ for images), the room nodes' features and the objects' text features (for text q
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
@@ -29,6 +29,7 @@ class NodeFeatures:
     objects: list[str]
     room_names: list[str]
     description: str
+    tags: dict[str, str] = field(default_factory=dict)  # provenance a run records as MLflow tags
 
     @property
     def nodes_per_object(self) -> torch.Tensor:
@@ -64,8 +65,7 @@ class ImageStoreFeatures:
         from cg.features.extract import extract_features, store_path
         from cg.features.store import read_store
 
-        if cfg.images:
-            extract_features(cfg)
+        skipped = extract_features(cfg).skipped if cfg.images else []
         path = Path(self.store) if self.store else store_path(cfg)
         if not path.is_file():
             raise FeatureError(f"features=images: no feature store at {path}; pass images=DIR to extract it, "
@@ -82,6 +82,9 @@ class ImageStoreFeatures:
         if missing:
             raise ValueError(f"feature store {path}: images of {missing[:5]} have no object text row")
         node_object = torch.tensor([index[o] for o in store.image_objects])
+        tags = {"cg.features.store": str(path), "cg.features.model": str(store.meta.get("model")),
+                "cg.features.random_init": str(bool(store.meta.get("random_init"))).lower(),
+                "cg.features.images_skipped": str(len(skipped))}
         return NodeFeatures(store.images, node_object, list(store.image_splits), store.rooms, store.object_text,
                             list(store.object_names), store.room_names,
-                            f"image features from {path} ({store.meta.get('model')})")
+                            f"image features from {path} ({store.meta.get('model')})", tags)

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import yaml
 
-from cg.report import baselines, unseen
+from cg.report import baselines, images, unseen
 from cg.report.runs import load_runs
 
-PAGES = {"baselines.md": baselines.build, "unseen.md": unseen.build}
+PAGES = {"baselines.md": baselines.build, "unseen.md": unseen.build, "images.md": images.build}
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -59,6 +59,7 @@ def setup(cfg: DictConfig) -> Setup:
 def run_zero_shot(cfg: DictConfig, tracker) -> Evaluation:
     """Untuned similarity of the test queries to the room features (no training)."""
     s = setup(cfg)
+    tracker.set_tags(s.features.tags)
     tracker.log_metrics({f"split_{k}": v for k, v in s.split.sizes().items()})
     x, node_object = s.queries(s.split.test, cfg.inference.query)
     objects, scores = object_scores(cosine_scores(x, s.features.rooms), node_object)
@@ -95,6 +96,7 @@ def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
     torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
+    tracker.set_tags(s.features.tags)
     graph = make_graph(cfg, s, generator)
     tracker.log_metrics({**graph.counts, **{f"split_{k}": v for k, v in s.split.sizes().items()},
                          **annotation_agreement(s.features.objects, s.object_room)})

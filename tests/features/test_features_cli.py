@@ -44,4 +44,5 @@ def test_errors_are_one_line_and_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: ") and "absent: not a folder" in err
     assert main(["extract", "no_such_key=1"]) == 2
-    assert capsys.readouterr().err.startswith("error: config ")
+    err = capsys.readouterr().err
+    assert err.startswith("error: config ") and err.count("\n") == 1  # Hydra's search-path dump is dropped
