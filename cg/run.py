@@ -14,7 +14,7 @@ from omegaconf import DictConfig
 
 from cg.config import validate
 from cg.evaluate.results import Evaluation
-from cg.tracking import Tracker, tracked_run
+from cg.tracking import RunContext, Tracker, tracked_run
 
 
 def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test") -> None:
@@ -27,14 +27,15 @@ def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test
         tracker.log_text("\n".join(evaluation.notes) + "\n", f"{prefix}_notes.txt")
 
 
-def run(cfg: DictConfig) -> float:
-    """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (what a sweep would optimise)."""
+def run(cfg: DictConfig, context: RunContext | None = None) -> float:
+    """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (reported, never selected on:
+    ``cg.sweep`` optimises ``best_val_mAP``, seen through ``context.on_metrics``)."""
     validate(cfg)
     hydra_cfg = HydraConfig.get()
     choices = {k: v for k, v in hydra_cfg.runtime.choices.items() if not k.startswith("hydra") and v is not None}
     command = " ".join(["python -m cg.run", *hydra_cfg.overrides.task])
     hydra_dir = Path(hydra_cfg.runtime.output_dir) / hydra_cfg.output_subdir if hydra_cfg.output_subdir else None
-    with tracked_run(cfg, choices, command, hydra_dir) as tracker:
+    with tracked_run(cfg, choices, command, hydra_dir, context) as tracker:
         evaluation = instantiate(cfg.method.runner)(cfg, tracker)
         log_evaluation(tracker, evaluation)
     return evaluation.metrics["mAP"]

@@ -37,7 +37,22 @@ def build(runs: pd.DataFrame, paper: dict) -> str:
                 for label, arch in ARCHS]
         parts += [f"## {title}\n", table(rows)]
     parts.append(verdict(cells))
+    parts.append(annotation_agreement(used))
     return "\n".join(parts) + "\n"
+
+
+def annotation_agreement(runs: pd.DataFrame) -> str:
+    """How the room with the best-scored receptacle in Housekeep's annotations agrees with the released truth."""
+    column = "metrics.annotation_gt_agree"
+    if runs.empty or column not in runs or runs[column].dropna().empty:
+        return ""
+    run = runs.dropna(subset=[column]).iloc[-1]
+    agree, n = int(run[column]), int(run["metrics.annotation_gt_n"])
+    return ("## Annotations vs the released ground truth\n\n"
+            f"The paper derives each object's room from Housekeep's annotations (the room holding the "
+            f"highest positive-scored receptacle). That room equals the released ground truth "
+            f"(`all_obj_rel.npy`, which every metric here uses) for {agree} of {n} objects ({agree / n:.1%}). "
+            "The graph's type-4 edges follow the released truth; their weights are the annotation soft scores.\n")
 
 
 def verdict(cells: dict) -> str:

@@ -8,12 +8,14 @@ from __future__ import annotations
 import os
 import subprocess
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mlflow
 import pandas as pd
+import torch
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
@@ -21,16 +23,35 @@ from omegaconf import DictConfig, OmegaConf
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
 _BATCH = 100  # MLflow's limit of params per log_batch call
 
+MetricsListener = Callable[[dict[str, float], int], None]
+
+
+class RunStopped(Exception):
+    """Raised (by a metrics listener, e.g. a sweep's pruner) to stop a run on purpose: it ends KILLED, not FAILED."""
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What a driver of many runs (a sweep) adds to each: tags (they win over the defaults, so
+    ``mlflow.parentRunId`` and ``cg.role`` can be set), extra params, and a listener that sees every
+    logged metrics dict with its step after it is written."""
+
+    tags: dict[str, str] = field(default_factory=dict)
+    params: dict[str, object] = field(default_factory=dict)
+    on_metrics: MetricsListener | None = None
+
 
 class Tracker:
     """Writes to one MLflow run."""
 
-    def __init__(self, client: MlflowClient, run_id: str):
-        self.client, self.run_id = client, run_id
+    def __init__(self, client: MlflowClient, run_id: str, on_metrics: MetricsListener | None = None):
+        self.client, self.run_id, self.on_metrics = client, run_id, on_metrics
 
     def log_metrics(self, values: dict[str, float], step: int | None = None) -> None:
         metrics = [Metric(k, float(v), mlflow.utils.time.get_current_time_millis(), step or 0) for k, v in values.items()]
         self.client.log_batch(self.run_id, metrics=metrics)
+        if self.on_metrics is not None:
+            self.on_metrics(values, step or 0)
 
     def log_params(self, values: dict[str, object]) -> None:
         params = [Param(k, str(v)[:6000]) for k, v in values.items()]
@@ -88,27 +109,35 @@ def git_commit(cwd: Path | None = None) -> str:
 
 
 @contextmanager
-def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_dir: Path | None = None) -> Iterator[Tracker]:
-    """Start a run for ``cfg``, log its params and config, yield a ``Tracker``, end it FINISHED or FAILED.
+def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_dir: Path | None = None,
+                context: RunContext | None = None) -> Iterator[Tracker]:
+    """Start a run for ``cfg``, log its params and config, yield a ``Tracker``, end it FINISHED, KILLED
+    (``RunStopped``) or FAILED.
 
     ``choices`` maps each config group to its chosen option (logged as params under the group name).
     """
+    context = context or RunContext()
     mlflow.set_tracking_uri(cfg.tracking.uri)
     client = MlflowClient()
     experiment = client.get_experiment_by_name(cfg.tracking.experiment)
     experiment_id = experiment.experiment_id if experiment else client.create_experiment(cfg.tracking.experiment)
-    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job"}
+    # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
+    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job", "cg.threads": str(torch.get_num_threads())}
     if os.environ.get(PARENT_RUN_ENV):
         tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
+    tags.update(context.tags)
     name = "-".join(choices[g] for g in ("method", "encoder", "arch") if g in choices and _relevant(cfg, g))
     run = client.create_run(experiment_id, tags=tags, run_name=name or None)
-    tracker = Tracker(client, run.info.run_id)
+    tracker = Tracker(client, run.info.run_id, context.on_metrics)
     try:
-        tracker.log_params({**flatten(cfg), **choices})
+        tracker.log_params({**flatten(cfg), **choices, **context.params})
         tracker.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
         if hydra_dir is not None and hydra_dir.is_dir():
             tracker.log_dir(hydra_dir, "hydra")
         yield tracker
+    except RunStopped:
+        client.set_terminated(run.info.run_id, "KILLED")
+        raise
     except BaseException:
         client.set_terminated(run.info.run_id, "FAILED")
         raise
