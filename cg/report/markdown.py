@@ -1,9 +1,13 @@
 """Small Markdown builders shared by every report page."""
 from __future__ import annotations
 
+from collections import Counter
+
 import pandas as pd
 
-from cg.report.runs import METRICS
+from cg.report.runs import METRICS, mean_std
+
+PAPER_METRICS = (("mAP", "mAP"), ("hit1", "Top-1"), ("hit3", "Top-3"), ("hit5", "Top-5"))  # (metric, the paper's column)
 
 
 def fmt(value: float | None) -> str:
@@ -14,15 +18,30 @@ def delta(ours: float | None, paper: float | None) -> str:
     return "-" if ours is None or paper is None or pd.isna(ours) else f"{ours - paper:+.3f}"
 
 
-def comparison_row(label: str, run: pd.Series | None, paper: dict | None, metrics=("mAP", "hit1", "hit3", "hit5")) -> dict:
-    """One table row: for each metric, ours, the paper's, and the difference."""
+def fmt_mean_std(stats: tuple[float, float, int] | None) -> str:
+    """``0.456 ± 0.012 (n=5)``; ``-`` when there is nothing to show."""
+    if stats is None:
+        return "-"
+    mean, std, n = stats
+    return f"{mean:.3f} ± {std:.3f} (n={n})"
+
+
+def fmt_seeds(stats: tuple[float, float, int] | None) -> str:
+    """The single value of one seed, mean ± std over several."""
+    if stats is not None and stats[2] == 1:
+        return fmt(stats[0])
+    return fmt_mean_std(stats)
+
+
+def comparison_row(label: str, runs: pd.DataFrame | None, paper: dict | None, metrics=PAPER_METRICS) -> dict:
+    """One row in the paper's layout: for each metric ours (one per seed in ``runs``), the paper's, the difference."""
     row = {"": label}
-    for m in metrics:
-        ours = None if run is None else run.get(f"metrics.test_{m}")
-        published = None if paper is None else paper.get(m)
-        row[f"{m}"] = fmt(ours)
-        row[f"{m} (paper)"] = fmt(published)
-        row[f"{m} Δ"] = delta(ours, published)
+    for metric, column in metrics:
+        stats = None if runs is None else mean_std(runs, f"test_{metric}")
+        published = None if paper is None else paper.get(metric)
+        row[column] = fmt_seeds(stats)
+        row[f"{column} (paper)"] = fmt(published)
+        row[f"{column} Δ"] = delta(None if stats is None else stats[0], published)
     return row
 
 
@@ -34,26 +53,39 @@ def table(rows: list[dict]) -> str:
     return pd.DataFrame(rows).to_markdown(index=False, disable_numparse=True) + "\n"
 
 
-def provenance(runs: pd.DataFrame) -> str:
+def commands(runs: pd.DataFrame, parents: dict[str, str]) -> list[str]:
+    """One line per command that made ``runs``; jobs of a multirun or a study show their parent's command."""
+    parent = runs["tags.mlflow.parentRunId"] if "tags.mlflow.parentRunId" in runs else pd.Series(None, index=runs.index)
+    own = runs["tags.cg.command"] if "tags.cg.command" in runs else pd.Series(None, index=runs.index)
+    counts: Counter = Counter()
+    for parent_id, own_command in zip(parent, own):
+        if isinstance(parent_id, str) and parent_id in parents:
+            counts[(parents[parent_id], "multirun")] += 1
+        elif isinstance(own_command, str):
+            counts[(own_command, "run")] += 1
+    return [f"- `{command}` ({kind}, {n} run{'s' if n > 1 else ''} used here)" for (command, kind), n in sorted(counts.items())]
+
+
+def provenance(runs: pd.DataFrame, parents: dict[str, str]) -> str:
     """Which runs a page was built from: commands, commits and run dates (never the generation time)."""
     if runs.empty:
         return "_No runs found._\n"
     dates = pd.to_datetime(runs["start_time"], utc=True)
+    commits = sorted(runs["tags.cg.commit"].dropna().unique()) if "tags.cg.commit" in runs else []
     lines = [
         f"Built by `python -m cg.report` from {len(runs)} MLflow runs, started "
         f"{dates.min():%Y-%m-%d %H:%M} to {dates.max():%Y-%m-%d %H:%M} UTC, at commit(s) "
-        + ", ".join(f"`{c[:12]}`" for c in sorted(runs["tags.cg.commit"].dropna().unique())) + ".",
+        + (", ".join(f"`{c[:12]}`" for c in commits) or "unknown") + ".",
         "",
         "Commands:",
         "",
-        *[f"- `{c}`" for c in sorted(runs["tags.cg.command"].dropna().unique())],
+        *commands(runs, parents),
     ]
     return "\n".join(lines) + "\n"
 
 
-def fmt_mean_std(stats: tuple[float, float, int] | None) -> str:
-    """``0.456 ± 0.012 (n=5)``; ``-`` when there is nothing to show."""
-    if stats is None:
-        return "-"
-    mean, std, n = stats
-    return f"{mean:.3f} ± {std:.3f} (n={n})"
+def missing_section(missing: list[str]) -> str:
+    """The page's closing list of cells without runs, each saying why and what fills it."""
+    if not missing:
+        return "## Missing cells\n\nNone: every cell on this page has runs.\n"
+    return "## Missing cells\n\n" + "\n".join(f"- {m}" for m in missing) + "\n"

@@ -1,10 +1,13 @@
-"""Reading finished job runs back from MLflow as one pandas frame."""
+"""Reading finished job runs (and the multirun parents they nest under) back from MLflow as pandas frames."""
 from __future__ import annotations
 
 import mlflow
 import pandas as pd
+from mlflow.exceptions import MlflowException
+from mlflow.tracking import MlflowClient
 
 METRICS = ("mAP", "hit1", "hit3", "hit5", "mrr")
+STUDY = "params.sweep.study"  # set on every trial of a sweep study
 
 
 def load_runs(tracking_uri: str, experiment: str) -> pd.DataFrame:
@@ -20,14 +23,47 @@ def load_runs(tracking_uri: str, experiment: str) -> pd.DataFrame:
     return runs.sort_values(["start_time", "run_id"]).reset_index(drop=True)
 
 
-def select(runs: pd.DataFrame, **params: str) -> pd.DataFrame:
-    """Runs whose params equal the given values (``method="baseline"``, ``encoder="vit"``, ...)."""
+def parent_commands(runs: pd.DataFrame) -> dict[str, str]:
+    """``{parent run id: its cg.command}`` for the parents the jobs nest under (``mlflow.parentRunId``).
+
+    Parents are fetched one by one: a multirun or study parent may still be running or carry no ``cg.role``.
+    """
+    column = "tags.mlflow.parentRunId"
+    if runs.empty or column not in runs:
+        return {}
+    client, commands = MlflowClient(), {}
+    for run_id in sorted(runs[column].dropna().unique()):
+        try:
+            command = client.get_run(run_id).data.tags.get("cg.command")
+        except MlflowException:  # a parent removed from the store leaves its jobs' own commands
+            continue
+        if command:
+            commands[run_id] = command
+    return commands
+
+
+def split_sweeps(runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(runs outside any sweep study, sweep-trial runs): trials never fill the paper's or the ablations' cells."""
+    if runs.empty or STUDY not in runs:
+        return runs, runs.iloc[0:0]
+    trial = runs[STUDY].notna()
+    return runs[~trial], runs[trial]
+
+
+def _equals(column: pd.Series, value: object) -> pd.Series:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return pd.to_numeric(column, errors="coerce").eq(value)  # params are strings: "10" and "10.0" agree
+    return column.eq(value)
+
+
+def select(runs: pd.DataFrame, **params: object) -> pd.DataFrame:
+    """Runs whose params equal the given values (``method="baseline"``; numbers compare as numbers)."""
     if runs.empty:
         return runs
     mask = pd.Series(True, index=runs.index)
     for key, value in params.items():
         column = f"params.{key}"
-        mask &= runs[column].eq(value) if column in runs else False
+        mask &= _equals(runs[column], value) if column in runs else False
     return runs[mask]
 
 
@@ -42,6 +78,14 @@ def latest_per(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
         return runs
     columns = [f"params.{k}" for k in keys]
     return runs.dropna(subset=columns).drop_duplicates(subset=columns, keep="last")
+
+
+def per_seed(runs: pd.DataFrame) -> pd.DataFrame:
+    """The newest run of each seed; runs that logged no seed count as one seed."""
+    if runs.empty:
+        return runs
+    seeds = runs["params.seed"].fillna("") if "params.seed" in runs else pd.Series("", index=runs.index)
+    return runs[~seeds.duplicated(keep="last")]
 
 
 def mean_std(runs: pd.DataFrame, metric: str) -> tuple[float, float, int] | None:

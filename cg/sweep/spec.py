@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import OverrideParseException
 
 OBJECTIVE_PREFIX = "best_val_"  # what the pipeline logs once per run about its validation split
 PRUNE_METRIC = "val_mAP"  # logged at every evaluation, with the epoch as the step: the pruner's input
@@ -96,7 +98,8 @@ def load_spec(path: Path) -> SweepSpec:
         heartbeat=_heartbeat(fail, raw.get("heartbeat", {"interval": 5, "grace_period": 20})),
         overrides=_overrides(fail, raw.get("overrides", [])),
     )
-    clash = {p.key for p in spec.params} & {o.split("=", 1)[0].lstrip("+~") for o in spec.overrides}
+    fixed_keys = {o.key_or_group for o in OverridesParser.create().parse_overrides(list(spec.overrides))}
+    clash = {p.key for p in spec.params} & fixed_keys
     if clash:
         fail("overrides", "a searched parameter cannot also be fixed", sorted(clash))
     return spec
@@ -196,9 +199,14 @@ def _heartbeat(fail, raw: object) -> dict[str, int]:
 
 
 def _overrides(fail, raw: object) -> tuple[str, ...]:
-    if not isinstance(raw, list) or not all(isinstance(o, str) and "=" in o for o in raw):
+    if not isinstance(raw, list) or not all(isinstance(o, str) for o in raw):
         fail("overrides", "expected a list of key=value Hydra overrides", raw)
-    for override in raw:
-        if "," in override.split("=", 1)[1] and not override.split("=", 1)[1].startswith("["):
-            fail("overrides", "a fixed override takes one value (search it under params instead)", override)
+    parser = OverridesParser.create()
+    for text in raw:
+        try:
+            override = parser.parse_override(text)
+        except OverrideParseException as error:
+            fail("overrides", f"not a Hydra override: {error}", text)
+        if override.is_sweep_override() or override.is_delete():
+            fail("overrides", "a fixed override sets one value (search values under params)", text)
     return tuple(raw)

@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from cg.loss import LOSSES, clipgraphs_loss, infonce_loss, margin_loss, npair_loss, triplet_loss
+from cg.loss import clipgraphs_loss, infonce_loss, margin_loss, npair_loss, triplet_loss
 
 # B = 1, K = 2, D = 2, deliberately not unit length: cos(a, p) = 0.6, cos(a, n1) = 0, cos(a, n2) = -1/sqrt(2)
 ANCHOR = torch.tensor([[1.0, 0.0]])
@@ -62,6 +62,10 @@ HYPER = {
     "margin": {"margin": -1.5},
     "npair": {"temperature": 0.1},
 }
+
+
+LOSSES = {"clipgraphs": clipgraphs_loss, "infonce": infonce_loss, "triplet": triplet_loss,
+          "margin": margin_loss, "npair": npair_loss}
 
 
 @pytest.mark.parametrize("name", sorted(LOSSES))

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from cg.sampling import SAMPLERS, Batch, HardNegativeSampler, ObjectAnchorSampler, RoomAnchorSampler, random_subset
+from cg.sampling import Batch, HardNegativeSampler, ObjectAnchorSampler, RoomAnchorSampler, random_subset
 
 # 20 training nodes (even ids 0..38; odd ids are non-training nodes) over rooms 0..2; room 3 has none
 TRAIN_NODES = torch.arange(0, 40, 2)
@@ -143,6 +143,3 @@ def test_random_subset_is_uniform_over_allowed() -> None:
     assert counts[1] == counts[4] == 0
     assert ((counts[[0, 2, 3]] - 4000).abs() < 200).all()  # each allowed column is in 2/3 of the rows
 
-
-def test_registry_names() -> None:
-    assert set(SAMPLERS) == {"room_anchor", "object_anchor", "hard_negative"}

@@ -1,0 +1,54 @@
+"""``python -m cg.sweep FILE [--n-trials N] [--storage URL] [--study-name NAME] [overrides ...]``.
+
+Runs (or resumes, or joins) the study of a search-space file until it holds N finished + pruned trials,
+then prints the best value and, last, the path of the best trial's config.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import optuna
+
+from cg.sweep.compose import CONF
+from cg.sweep.spec import SweepSpecError, load_spec
+from cg.sweep.study import SweepOptions, run_study
+from cg.sweep.trial import SweepError
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m cg.sweep", description=__doc__.splitlines()[0])
+    parser.add_argument("spec", type=Path, help="search-space file, e.g. sweeps/temperature_k.yaml")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every trial")
+    parser.add_argument("--n-trials", type=int, help="total finished + pruned trials (default: the file's)")
+    parser.add_argument("--storage", help="Optuna storage URL shared by workers (default: sqlite in --dir)")
+    parser.add_argument("--study-name", help="default: the file's name")
+    parser.add_argument("--dir", type=Path, help="study folder: storage, trial outputs (default: outputs/sweeps/NAME)")
+    parser.add_argument("--best-dir", type=Path, default=CONF / "experiment", help="where best_NAME.yaml goes")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.n_trials is not None and args.n_trials < 0:
+        print(f"error: --n-trials {args.n_trials}: expected >= 0", file=sys.stderr)
+        return 2
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # one progress line per trial is printed instead
+    options = SweepOptions(args.n_trials, args.storage, args.study_name, tuple(args.overrides), args.dir, args.best_dir)
+    try:
+        result = run_study(load_spec(args.spec), options)
+    except (SweepSpecError, SweepError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if result.best is None:
+        print(f"no finished trial in study {result.study.study_name} yet")
+        return 0
+    chosen = " ".join(f"{key}={value}" for key, value in result.best.params.items())
+    print(f"best {load_spec(args.spec).objective} {result.best.value:.4f} (trial {result.best.number}: {chosen})")
+    print(result.best_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

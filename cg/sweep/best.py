@@ -1,0 +1,48 @@
+"""The best trial as an experiment config: ``python -m cg.run experiment=best_<study>`` reruns it."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import yaml
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
+from optuna.trial import FrozenTrial
+
+from cg.sweep.compose import compose_full, override
+from cg.sweep.spec import SweepSpec
+
+
+def best_overrides(spec: SweepSpec, base: tuple[str, ...], trial: FrozenTrial) -> list[str]:
+    """Everything the trial ran with: the fixed and command-line overrides, then its chosen values."""
+    return [*base, *(override(p.key, trial.params[p.key]) for p in spec.params)]
+
+
+def experiment_config(overrides: list[str]) -> dict:
+    """A ``_global_`` config equal to ``overrides``: group choices in its defaults list, values as keys."""
+    groups = set(compose_full(overrides).hydra.runtime.choices)
+    defaults, values = [], OmegaConf.create()
+    for item in OverridesParser.create().parse_overrides(overrides):
+        value = item.value()
+        if item.key_or_group in groups:
+            prefix = "" if item.is_add() else "override "
+            defaults.append({f"{prefix}/{item.key_or_group}": value})
+        else:
+            OmegaConf.update(values, item.key_or_group, value, force_add=True)
+    body = OmegaConf.to_container(values)
+    return {"defaults": defaults, **body} if defaults else body
+
+
+def write_best(directory: Path, study: str, spec: SweepSpec, base: tuple[str, ...], trial: FrozenTrial) -> Path:
+    """Write ``<directory>/best_<study>.yaml`` (atomically: several workers may finish together)."""
+    overrides = best_overrides(spec, base, trial)
+    header = (f"# @package _global_\n"
+              f"# Best trial {trial.number} of sweep {study} ({spec.objective} {trial.value:.4f}) from {spec.path}.\n"
+              f"# Rerun: python -m cg.run experiment=best_{study}\n"
+              f"# Overrides: {' '.join(overrides)}\n")
+    path = Path(directory) / f"best_{study}.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scratch = path.with_name(f".{path.name}.{os.getpid()}")
+    scratch.write_text(header + yaml.safe_dump(experiment_config(overrides), sort_keys=False))
+    scratch.replace(path)
+    return path

@@ -1,0 +1,63 @@
+"""The study's MLflow parent run: one per study, its id kept in the study itself so every worker and
+every resume nests its trials under the same run (tag ``sweep.study`` finds it in the MLflow UI)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mlflow
+from mlflow.exceptions import MlflowException
+from mlflow.tracking import MlflowClient
+from optuna.study import Study
+from optuna.trial import FrozenTrial
+
+from cg.sweep.spec import SweepSpec
+from cg.tracking.mlflow_run import git_commit
+
+PARENT_ATTR = "mlflow_parent_run_id"
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """Where a study's runs go."""
+
+    client: MlflowClient
+    experiment_id: str
+
+    @classmethod
+    def open(cls, uri: str, experiment: str) -> Tracking:
+        """Connect (creating the store's tables and the experiment if needed: hold the study lock)."""
+        mlflow.set_tracking_uri(uri)
+        client = MlflowClient(uri)
+        found = client.get_experiment_by_name(experiment)
+        return cls(client, found.experiment_id if found else client.create_experiment(experiment))
+
+    def parent_run(self, study: Study, spec: SweepSpec, command: str) -> str:
+        """The parent named by the study, reopened, or a new one recorded in the study."""
+        run_id = study.user_attrs.get(PARENT_ATTR)
+        if run_id and self._exists(run_id):
+            self.client.update_run(run_id, status="RUNNING")
+            return run_id
+        tags = {"cg.role": "sweep", "sweep.study": study.study_name, "cg.command": command, "cg.commit": git_commit()}
+        run_id = self.client.create_run(self.experiment_id, tags=tags, run_name=f"sweep {study.study_name}").info.run_id
+        self.client.log_text(run_id, spec.path.read_text(), "sweep.yaml")
+        study.set_user_attr(PARENT_ATTR, run_id)
+        return run_id
+
+    def fail_trial_runs(self, study_name: str, number: int) -> None:
+        """Mark FAILED what a killed process left RUNNING for trial ``number``."""
+        query = (f"tags.`sweep.study` = '{study_name}' and tags.`sweep.trial` = '{number}' "
+                 "and attributes.status = 'RUNNING'")
+        for run in self.client.search_runs([self.experiment_id], query):
+            self.client.set_terminated(run.info.run_id, "FAILED")
+
+    def close_parent(self, run_id: str, best: FrozenTrial, objective: str) -> None:
+        """Record the best trial on the parent and end it FINISHED (a later, larger --n-trials reopens it)."""
+        self.client.set_tag(run_id, "sweep.best_trial", str(best.number))
+        self.client.log_metric(run_id, objective, best.value)
+        self.client.set_terminated(run_id, "FINISHED")
+
+    def _exists(self, run_id: str) -> bool:
+        try:
+            return self.client.get_run(run_id).info.lifecycle_stage == "active"
+        except MlflowException:
+            return False
