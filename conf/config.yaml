@@ -17,7 +17,6 @@ defaults:
   - train: default
   - inference: nodes
   - extract: default
-  - experiment: null
 
 seed: 0
 images: null  # an IRONA-style image folder (<object>/<image>.<ext>), shared by extraction and features=images

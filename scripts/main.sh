@@ -7,6 +7,6 @@ python -m cg.run -m method=baseline \
   encoder=vit,rn50,convnext,roberta,glove,gpt3,housekeep_glove_cm,housekeep_roberta_cm,housekeep_zs_mlm
 # unseen categories: zero-shot, CLIPGraphs as published, the no-graph ablation and our two variants, 5 seeds
 python -m cg.run -m method=zero_shot arch=vit,rn50,convnext
-python -m cg.run -m arch=vit,rn50,convnext model=gcn,mlp,gcn_residual,propagation seed=0,1,2,3,4 \
-  train.progress=false
+python -m cg.run -m arch=vit,rn50,convnext model=gcn,mlp,gcn_residual seed=0,1,2,3,4 train.progress=false
+python -m cg.run -m +experiment=ours_propagation arch=vit,rn50,convnext seed=0,1,2,3,4 train.progress=false
 python -m cg.report --out reports

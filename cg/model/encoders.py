@@ -7,6 +7,7 @@ else. ``MLPEncoder`` ignores the edges: it is the ablation that asks whether the
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 from torch_geometric.data import Data
 from torch_geometric.nn import GATConv, SAGEConv
@@ -95,12 +96,13 @@ class MLPEncoder(_Stack):
 
 
 class PropagationEncoder(nn.Module):
-    """Ours: ``z = x + a * (Â^hops x)``, one learned scalar ``a`` that starts at ``init_mix``.
+    """Ours: ``z = n(x) + a * n(Â^hops x)`` with ``n`` the L2 normalisation and one learned scalar ``a``.
 
-    Queries at inference see only themselves (``Â = I``), so they keep their CLIP embedding up to
-    scale; rooms in the training graph absorb the features of their objects through the GCN-normalised
-    adjacency. At ``a = 0`` this is zero-shot CLIP, so early stopping on val can only pick a mix that
-    validation prefers. ``in_dim`` is accepted for a uniform config and not used.
+    Queries at inference see only themselves (``Â = I``), so their direction stays their CLIP
+    embedding; rooms in the training graph move toward the (weighted) centroid of their objects. At
+    ``a = init_mix = 0`` this is zero-shot CLIP, so early stopping on val can only pick a mix that
+    validation prefers. One parameter: it cannot overfit 110 training objects. ``in_dim`` is accepted
+    for a uniform config and not used.
     """
 
     def __init__(self, in_dim: int, hops: int = 1, init_mix: float = 0.0):
@@ -112,4 +114,4 @@ class PropagationEncoder(nn.Module):
         h = data.x
         for _ in range(self.hops):
             h = data.adj @ h
-        return data.x + self.mix * h
+        return F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)
