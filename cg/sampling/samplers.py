@@ -22,26 +22,18 @@ class RoomAnchorSampler(Sampler):
     training nodes outside it.
     """
 
-    def __init__(
-        self,
-        room_nodes: Tensor,
-        train_nodes: Tensor,
-        train_node_room: Tensor,
-        pos_weight_of: Tensor,
-        *,
-        k: int,
-        batch_size: int,
-    ) -> None:
-        super().__init__(room_nodes, train_nodes, train_node_room, pos_weight_of, k=k, batch_size=batch_size)
+    def __init__(self, *args, **kwargs) -> None:
+        """Arguments as :class:`Sampler`."""
+        super().__init__(*args, **kwargs)
         self._counts = torch.bincount(self.train_node_room, minlength=self.n_rooms)
         # training indices grouped by room; room r owns _by_room[_offsets[r] : _offsets[r] + _counts[r]]
         self._by_room = torch.argsort(self.train_node_room, stable=True)
         self._offsets = torch.cumsum(self._counts, 0) - self._counts
         self._eligible = torch.nonzero(self._counts > 0).flatten()
         outside = len(self.train_nodes) - self._counts[self._eligible]
-        if (outside < k).any():
-            short = {int(r): int(o) for r, o in zip(self._eligible, outside) if o < k}
-            raise ValueError(f"k={k} negatives, but these rooms have fewer training nodes outside them: {short}")
+        if (outside < self.k).any():
+            short = {int(r): int(o) for r, o in zip(self._eligible, outside) if o < self.k}
+            raise ValueError(f"k={self.k} negatives, but these rooms have fewer training nodes outside them: {short}")
 
     def _anchor_and_positive(self, generator: torch.Generator) -> tuple[Tensor, Tensor]:
         """Anchor rooms ``(B,)`` (room index) and positives ``(B,)`` (training index)."""
@@ -78,20 +70,11 @@ class HardNegativeSampler(RoomAnchorSampler):
     selection runs without grad. ``sample`` needs ``embeddings (n_nodes, D)``.
     """
 
-    def __init__(
-        self,
-        room_nodes: Tensor,
-        train_nodes: Tensor,
-        train_node_room: Tensor,
-        pos_weight_of: Tensor,
-        *,
-        k: int,
-        batch_size: int,
-        pool: int,
-    ) -> None:
-        super().__init__(room_nodes, train_nodes, train_node_room, pos_weight_of, k=k, batch_size=batch_size)
-        if pool < k:
-            raise ValueError(f"pool ({pool}) must be >= k ({k})")
+    def __init__(self, *args, pool: int, **kwargs) -> None:
+        """Arguments as :class:`Sampler`, plus the candidate ``pool`` size."""
+        super().__init__(*args, **kwargs)
+        if pool < self.k:
+            raise ValueError(f"pool ({pool}) must be >= k ({self.k})")
         self.pool = pool
 
     @torch.no_grad()
@@ -114,19 +97,11 @@ class ObjectAnchorSampler(Sampler):
     Raises ValueError at construction unless ``k <= R - 1``.
     """
 
-    def __init__(
-        self,
-        room_nodes: Tensor,
-        train_nodes: Tensor,
-        train_node_room: Tensor,
-        pos_weight_of: Tensor,
-        *,
-        k: int,
-        batch_size: int,
-    ) -> None:
-        super().__init__(room_nodes, train_nodes, train_node_room, pos_weight_of, k=k, batch_size=batch_size)
-        if k > self.n_rooms - 1:
-            raise ValueError(f"k={k} negative rooms, but only {self.n_rooms - 1} rooms differ from the GT room")
+    def __init__(self, *args, **kwargs) -> None:
+        """Arguments as :class:`Sampler`."""
+        super().__init__(*args, **kwargs)
+        if self.k > self.n_rooms - 1:
+            raise ValueError(f"k={self.k} negative rooms, but only {self.n_rooms - 1} rooms differ from the GT room")
 
     def sample(self, generator: torch.Generator, embeddings: Tensor | None = None) -> Batch:
         """Draw ``batch_size`` samples; ``embeddings`` is unused here."""
