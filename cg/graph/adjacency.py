@@ -72,17 +72,17 @@ def gcn_normalized_adjacency(
     coo = torch.sparse_coo_tensor(
         torch.stack([target, source]), norm, (num_nodes, num_nodes), check_invariants=False
     )
-    return _int32_csr(coo.coalesce().to_sparse_csr())
+    return int32_csr(coo.coalesce().to_sparse_csr())
 
 
 def csr_transpose(adj: Tensor) -> Tensor:
     """The ``(M, N)`` CSR transpose of an ``(N, M)`` CSR matrix; compute it once, it costs ~80 ms at paper scale."""
     if adj.layout != torch.sparse_csr:
         raise ValueError(f"expected a sparse CSR tensor, got layout {adj.layout}")
-    return _int32_csr(adj.to_sparse_coo().t().coalesce().to_sparse_csr())
+    return int32_csr(adj.to_sparse_coo().t().coalesce().to_sparse_csr())
 
 
-def _int32_csr(csr: Tensor) -> Tensor:
+def int32_csr(csr: Tensor) -> Tensor:
     """Same matrix with int32 indices where they fit: torch's MKL (LP64) kernels
     otherwise copy int64 indices to int32 on every product."""
     if max(csr._nnz(), *csr.shape) >= torch.iinfo(torch.int32).max:

@@ -10,6 +10,7 @@ from torch_geometric.data import Data
 
 from cg import data
 from cg.graph.adjacency import gcn_normalized_adjacency
+from cg.graph.blocks import BlockAdjacency
 from cg.graph.edges import EdgeSpec, EdgeTable, build_edges, resolve_negative_weights, self_edges_only, validate_weights
 from cg.graph.soft_scores import soft_scores
 
@@ -29,12 +30,18 @@ def annotation_scores(objects: list[str], min_agreement: float | None) -> tuple[
     return pos[rows], neg[rows]
 
 
-def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False) -> Data:
-    """A ``Data`` with the edge list and the GCN-normalised adjacency, computed once here."""
+def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, groups: torch.Tensor | None = None) -> Data:
+    """A ``Data`` with the edge list and, computed once here, the GCN-normalised adjacency ``adj`` and
+    ``adj_x = adj @ x`` (a GCN's first propagation of the constant features).
+
+    ``groups (n,)``: a clique id per node (``-1``: none); given, ``adj`` is a :class:`BlockAdjacency`
+    whose cliques are dense blocks, else a CSR tensor."""
     validate_weights(table)
     edge_index = torch.stack([table.src, table.dst])
     adj = gcn_normalized_adjacency(edge_index, table.weight, x.shape[0], add_self_loops=add_self_loops)
-    return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj)
+    if groups is not None:
+        adj = BlockAdjacency.from_csr(adj, groups)
+    return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj, adj_x=adj @ x)
 
 
 def isolated(x: torch.Tensor) -> Data:
@@ -66,7 +73,8 @@ def build_graph(
     n, n_rooms = len(node_object), len(x_rooms)
     table = build_edges(node_object, object_room, n_rooms, torch.as_tensor(pos), torch.as_tensor(neg), edge_spec(cfg), generator)
     table = resolve_negative_weights(table, cfg.negative_weights)
-    graph = to_data(torch.cat([x_objects, x_rooms]).float(), table, cfg.add_self_loops)
+    cliques = torch.cat([object_room[node_object], torch.full((n_rooms,), -1)])  # same-room edges
+    graph = to_data(torch.cat([x_objects, x_rooms]).float(), table, cfg.add_self_loops, cliques)
     to_room = (table.etype == 4) & (table.src < n)
     pos_weight = torch.zeros(n)
     pos_weight[table.src[to_room]] = table.weight[to_room]

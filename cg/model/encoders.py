@@ -12,7 +12,7 @@ from torch import nn
 from torch_geometric.data import Data
 from torch_geometric.nn import GATConv, SAGEConv
 
-from cg.model.layers import PrecomputedGCNConv
+from cg.model.layers import Dropout, PrecomputedGCNConv
 
 
 class _Stack(nn.Module):
@@ -31,7 +31,7 @@ class _Stack(nn.Module):
         widths = [in_dim, *hidden]
         self.convs = nn.ModuleList(self.layer(a, b) for a, b in zip(widths[:-1], widths[1:]))
         self.head = nn.Linear(widths[-1], out_dim)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
         self.act = nn.LeakyReLU(negative_slope)
         self.residual = residual
         if residual:
@@ -58,6 +58,8 @@ class GCNEncoder(_Stack):
         return PrecomputedGCNConv(in_dim, out_dim)
 
     def propagate(self, conv, x, data):
+        if x is data.x:  # adj (x W) = (adj x) W, and adj x of the constant features was computed once
+            return conv(data.adj_x, None)
         return conv(x, data.adj)
 
 
@@ -107,11 +109,13 @@ class PropagationEncoder(nn.Module):
 
     def __init__(self, in_dim: int, hops: int = 1, init_mix: float = 0.0):
         super().__init__()
+        if hops < 1:
+            raise ValueError(f"model.net.hops={hops}: expected >= 1 (hops=0 is method=zero_shot)")
         self.hops = hops
         self.mix = nn.Parameter(torch.tensor(float(init_mix)))
 
     def forward(self, data: Data) -> torch.Tensor:
-        h = data.x
-        for _ in range(self.hops):
+        h = data.adj_x
+        for _ in range(self.hops - 1):
             h = data.adj @ h
         return F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)

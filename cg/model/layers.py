@@ -29,11 +29,12 @@ def propagate(adj: Tensor, h: Tensor, adj_t: Tensor | None = None) -> Tensor:
     """``adj @ h`` with a gradient for ``h`` only: ``(N, M) @ (M, C) -> (N, C)``.
 
     ``adj`` is a CSR tensor (fast path, see :func:`cg.graph.adjacency.gcn_normalized_adjacency`)
-    or any tensor ``torch.matmul`` takes (a dense reference, say). ``adj_t`` is the
+    or anything with a differentiable ``@`` (a :class:`cg.graph.blocks.BlockAdjacency`, a dense
+    reference). ``adj_t`` is the
     CSR of ``adj.T`` (``adj`` itself when symmetric); without it a CSR backward
     transposes ``adj`` each call - correct, but slow.
     """
-    if adj.layout == torch.sparse_csr:
+    if getattr(adj, "layout", None) == torch.sparse_csr:
         return _CsrMatmul.apply(adj, adj_t, h)
     return adj @ h
 
@@ -79,3 +80,17 @@ class PrecomputedGCNConv(torch.nn.Module):
 
     def extra_repr(self) -> str:
         return f"{self.in_channels}, {self.out_channels}, bias={self.bias is not None}"
+
+
+class Dropout(torch.nn.Dropout):
+    """``nn.Dropout`` with the keep mask drawn by ``torch.rand``: the same inverted dropout (keep with
+    probability ``1 - p``, scale by ``1 / (1 - p)``), ~3x faster on CPU than ``bernoulli_``, which at
+    paper scale took a fifth of a GCN epoch. Shapes: any, unchanged."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not self.training or self.p == 0:
+            return x
+        if self.p == 1:
+            return torch.zeros_like(x)
+        keep = torch.rand_like(x).ge_(self.p).mul_(1.0 / (1.0 - self.p))  # in place: one buffer, not three
+        return x * keep

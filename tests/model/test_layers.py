@@ -11,7 +11,7 @@ import torch
 from torch_geometric.nn import GCNConv
 
 from cg.graph.adjacency import csr_transpose, gcn_normalized_adjacency
-from cg.model.layers import PrecomputedGCNConv, propagate
+from cg.model.layers import Dropout, PrecomputedGCNConv, propagate
 
 BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "gcn_epoch.py"
 
@@ -112,8 +112,26 @@ def test_benchmark_smoke(capsys: pytest.CaptureFixture[str], monkeypatch: pytest
     spec.loader.exec_module(module)
     result = module.main(["--smoke"])
     printed = capsys.readouterr().out
-    for word in ("harness", "pyg", "dense", "speedup", "s/epoch"):
+    for word in ("harness", "pyg", "dense", "pyg/harness", "s/epoch"):
         assert word in printed
-    assert set(result["diffs"]) == {"harness", "no_ax", "dense"}
+    assert set(result["diffs"]) == {"harness", "csr", "dense"}
     assert max(result["diffs"].values()) <= 1e-4
     assert all(t["epoch_s"] > 0 for t in result["timings"].values())
+
+
+def test_dropout_keeps_with_probability_one_minus_p_and_scales() -> None:
+    torch.manual_seed(0)
+    layer, x = Dropout(0.4), torch.ones(200, 500, requires_grad=True)
+    y = layer(x)
+    kept = y != 0
+    assert kept.float().mean().item() == pytest.approx(0.6, abs=0.005)
+    assert torch.allclose(y[kept], torch.full_like(y[kept], 1 / 0.6))
+    y.sum().backward()
+    assert torch.equal(x.grad, y.detach())  # d(x * keep)/dx = keep
+    assert torch.equal(layer.eval()(x), x)
+
+
+@pytest.mark.parametrize("p", [0.0, 1.0])
+def test_dropout_edge_probabilities(p: float) -> None:
+    x = torch.randn(5, 7)
+    assert torch.equal(Dropout(p).train()(x), x if p == 0 else torch.zeros_like(x))

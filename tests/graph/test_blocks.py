@@ -1,0 +1,67 @@
+"""BlockAdjacency: the same matrix as the CSR it splits, products and gradients included."""
+from __future__ import annotations
+
+import pytest
+import torch
+
+from cg.graph.adjacency import gcn_normalized_adjacency
+from cg.graph.blocks import BlockAdjacency
+
+
+def _clique_graph(seed: int = 0):
+    """Three cliques (random symmetric weights) over shuffled node ids, plus sparse cross edges and one
+    ungrouped node; some cross edges weigh exactly 0."""
+    generator = torch.Generator().manual_seed(seed)
+    groups = torch.tensor([2, 0, 1, 0, 2, -1, 1, 0, 2, 1, 0])
+    n = len(groups)
+    src, dst = torch.triu_indices(n, n, offset=1)
+    clique = (groups[src] == groups[dst]) & (groups[src] >= 0)
+    cross = ~clique & (torch.rand(len(src), generator=generator) < 0.3)
+    pick = clique | cross
+    weight = 0.5 + 0.2 * torch.rand(int(pick.sum()), generator=generator)
+    weight[cross[pick] & (torch.rand(int(pick.sum()), generator=generator) < 0.5)] = 0.0
+    src, dst = src[pick], dst[pick]
+    loops = torch.arange(n)
+    edge_index = torch.stack([torch.cat([src, dst, loops]), torch.cat([dst, src, loops])])
+    return gcn_normalized_adjacency(edge_index, torch.cat([weight, weight, torch.ones(n)]), n), groups
+
+
+def test_blocks_and_rest_rebuild_the_matrix() -> None:
+    adj, groups = _clique_graph()
+    blocks = BlockAdjacency.from_csr(adj, groups)
+    assert len(blocks.blocks) == 3 and sorted(len(b) for b in blocks.blocks) == [3, 3, 4]
+    assert torch.allclose(blocks.to_dense(), adj.to_dense(), atol=1e-7)
+    # the rest holds only cross-group entries, none of them zero
+    rest = blocks.rest.to_sparse_coo().coalesce()
+    (row, col), value = rest.indices(), rest.values()
+    assert not ((groups[row] == groups[col]) & (groups[row] >= 0)).any() and (value != 0).all()
+
+
+def test_product_and_gradient_match_the_csr() -> None:
+    adj, groups = _clique_graph(seed=1)
+    blocks = BlockAdjacency.from_csr(adj, groups)
+    h = torch.randn(adj.shape[0], 5, dtype=torch.float32, requires_grad=True)
+    upstream = torch.randn(adj.shape[0], 5)
+    (blocks @ h).backward(upstream)
+    assert torch.allclose(blocks @ h.detach(), adj @ h.detach(), atol=1e-6)
+    assert torch.allclose(h.grad, adj.to_dense().T @ upstream, atol=1e-6)
+
+
+def test_gradcheck_double() -> None:
+    adj, groups = _clique_graph(seed=2)
+    adj = adj.to_sparse_coo().double().to_sparse_csr()
+    blocks = BlockAdjacency.from_csr(adj, groups)
+    h = torch.randn(adj.shape[0], 3, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda t: blocks @ t, (h,))
+
+
+def test_sparse_groups_stay_in_the_rest() -> None:
+    adj, groups = _clique_graph()
+    blocks = BlockAdjacency.from_csr(adj, groups, min_density=1.01)  # no block is dense enough
+    assert blocks.blocks == () and torch.allclose(blocks.to_dense(), adj.to_dense(), atol=1e-7)
+
+
+def test_rejects_groups_of_the_wrong_length() -> None:
+    adj, groups = _clique_graph()
+    with pytest.raises(ValueError, match=r"groups must have shape \(11,\)"):
+        BlockAdjacency.from_csr(adj, groups[:-1])
