@@ -26,7 +26,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--study-name", help="default: the file's name")
     parser.add_argument("--dir", type=Path, help="study folder: storage, trial outputs (default: outputs/sweeps/NAME)")
     parser.add_argument("--best-dir", type=Path, default=CONF / "experiment", help="where best_NAME.yaml goes")
-    return parser.parse_args(argv)
+    return parser.parse_intermixed_args(argv)  # overrides may come before or after the options
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""The best trial as an experiment config: ``python -m cg.run experiment=best_<study>`` reruns it."""
+"""The best trial as an experiment config: ``python -m cg.run +experiment=best_<study>`` reruns it."""
 from __future__ import annotations
 
 import os
@@ -38,7 +38,7 @@ def write_best(directory: Path, study: str, spec: SweepSpec, base: tuple[str, ..
     overrides = best_overrides(spec, base, trial)
     header = (f"# @package _global_\n"
               f"# Best trial {trial.number} of sweep {study} ({spec.objective} {trial.value:.4f}) from {spec.path}.\n"
-              f"# Rerun: python -m cg.run experiment=best_{study}\n"
+              f"# Rerun: python -m cg.run +experiment=best_{study}\n"
               f"# Overrides: {' '.join(overrides)}\n")
     path = Path(directory) / f"best_{study}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)

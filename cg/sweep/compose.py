@@ -83,5 +83,14 @@ def _compose_checked(spec: SweepSpec, where: str, overrides: list[str], param: P
         OmegaConf.to_container(task, resolve=True)
     except (HydraException, ValueError, TypeError) as error:
         value = overrides[-1] if param is not None else list(spec.overrides)
-        raise SweepSpecError(f"{spec.path}: {where}: {error} (got {value!r})") from error
+        raise SweepSpecError(f"{spec.path}: {where}: {_describe(error)} (got {value!r})") from error
     return full
+
+
+def _describe(error: BaseException) -> str:
+    """The first line of the error and of each cause: Hydra's own message often leaves the reason to its cause."""
+    lines = []
+    while error is not None:
+        lines.append(str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__)
+        error = error.__cause__
+    return ": ".join(lines)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mlflow
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from optuna.study import Study
@@ -26,7 +25,6 @@ class Tracking:
     @classmethod
     def open(cls, uri: str, experiment: str) -> Tracking:
         """Connect (creating the store's tables and the experiment if needed: hold the study lock)."""
-        mlflow.set_tracking_uri(uri)
         client = MlflowClient(uri)
         found = client.get_experiment_by_name(experiment)
         return cls(client, found.experiment_id if found else client.create_experiment(experiment))

@@ -1,0 +1,76 @@
+"""A search-space file is checked before any trial runs; a bad one is one error naming file, field and value."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cg.sweep import SweepSpecError, load_spec
+from cg.sweep.compose import check_space
+from tests.conftest import ROOT
+from tests.sweep.conftest import TINY
+
+SHIPPED = sorted((ROOT / "sweeps").glob("*.yaml"))
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "space.yaml"
+    path.write_text(text)
+    return path
+
+
+def tiny_with(old: str, new: str) -> str:
+    text = TINY.format(n_trials=4)
+    assert old in text
+    return text.replace(old, new)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_the_shipped_sweeps_load_and_compose(path):
+    spec = load_spec(path)
+    assert spec.objective == "best_val_mAP" and spec.n_trials >= 30
+    assert {p.key for p in spec.params} == {"loss.temperature", "sampling.k"}
+    full = check_space(spec, list(spec.overrides))
+    assert full.method.name == "clipgraphs" and full.features.source.embeddings == f"clip_{'ViT-H_14' if full.arch.name == 'vit' else 'RN50'}"
+
+
+def test_a_categorical_parameter_and_a_step_load(tmp_path):
+    text = tiny_with("  sampling.k: {type: int, low: 1, high: 16}",
+                     "  sampling.k: {type: int, low: 2, high: 16, step: 2}\n  loss: {type: categorical, choices: [clipgraphs, infonce]}")
+    spec = load_spec(write(tmp_path, text))
+    assert [(p.key, p.type) for p in spec.params] == [("loss.temperature", "float"), ("sampling.k", "int"), ("loss", "categorical")]
+    assert spec.name == "space" and spec.params[1].step == 2
+    check_space(spec, list(spec.overrides))
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("n_trials: 4", "n_trails: 4", "n_trails: unknown key"),
+    ("objective: best_val_mAP", "objective: test_mAP", "objective: expected a validation metric"),
+    ("{type: int, low: 1, high: 16}", "{type: int, low: 16, high: 1}", "params.sampling.k: expected low < high"),
+    ("{type: int, low: 1, high: 16}", "{type: integer, low: 1, high: 16}", "params.sampling.k.type: expected one of"),
+    ("{type: int, low: 1, high: 16}", "{type: int, low: 1.5, high: 16}", "params.sampling.k.low: expected an integer"),
+    ("{type: int, low: 1, high: 16}", "{type: int, low: 1, high: 16, choices: [1]}", "params.sampling.k.choices: unknown key"),
+    ("low: 0.01, high: 50.0, log: true", "low: 0.0, high: 50.0, log: true", "a log distribution needs low > 0"),
+    ("{name: random, seed: 0}", "{name: grid}", "sampler.name: expected one of"),
+    ("n_startup_trials: 1, n_warmup_steps: 0", "patience: 3", "pruner.patience: unknown key"),
+    ("overrides: [", "overrides: [loss.temperature=0.2, ", "searched parameter cannot also be fixed"),
+    ("overrides: [", "overrides: ['seed=0,1', ", "a fixed override sets one value"),
+    ("interval: 1, grace_period: 2", "interval: 2, grace_period: 2", "heartbeat.grace_period: expected more"),
+])
+def test_a_bad_file_names_the_field_and_the_value(tmp_path, old, new, message):
+    path = write(tmp_path, tiny_with(old, new))
+    with pytest.raises(SweepSpecError, match=message) as error:
+        load_spec(path)
+    assert str(error.value).startswith(f"{path}: ")
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("  sampling.k:", "  sampling.kk:", "params.sampling.kk: no such config key"),
+    ("{type: int, low: 1, high: 16}", "{type: float, low: 1.0, high: 16.0}", "params.sampling.k: .*sampling.k"),
+    ("low: 0.01, high: 50.0, log: true", "low: -1.0, high: 50.0", "params.loss.temperature: loss.temperature=-1.0"),
+    ("overrides: [", "overrides: [loss=no_such_loss, ", "overrides: .*no_such_loss"),
+])
+def test_a_file_that_conf_rejects_fails_before_any_trial(tmp_path, old, new, message):
+    spec = load_spec(write(tmp_path, tiny_with(old, new)))
+    with pytest.raises(SweepSpecError, match=message):
+        check_space(spec, list(spec.overrides))

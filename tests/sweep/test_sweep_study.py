@@ -1,0 +1,97 @@
+"""Real studies on the real data: pruning, the best config, a killed worker resumed, two workers on one study."""
+from __future__ import annotations
+
+import dataclasses
+import signal
+from collections import Counter
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from cg.sweep import load_spec, run_study
+from cg.sweep.__main__ import main
+from tests.conftest import compose_config
+from tests.sweep.conftest import counted_runs, start_worker, sweep_runs, trial_states, wait_for
+
+COUNTED = {"COMPLETE", "PRUNED"}
+
+
+def test_a_sweep_prunes_nests_its_runs_and_prints_the_best_config_last(real_data, tracking_uri, tiny_spec, options,
+                                                                      tmp_path, capsys):
+    argv = [str(tiny_spec), "--dir", str(options.directory), "--best-dir", str(options.best_dir)]
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    path = options.best_dir / "best_tiny.yaml"
+    assert lines[-1] == str(path) and lines[-2].startswith("best best_val_mAP ")
+    assert sum(line.startswith("[") for line in lines) == 4  # a progress line per trial
+
+    study = optuna.load_study(study_name="tiny", storage=f"sqlite:///{options.directory / 'optuna.db'}")
+    states = Counter(t.state for t in study.trials)
+    assert states[TrialState.PRUNED] >= 1 and states[TrialState.COMPLETE] >= 1 and len(study.trials) == 4
+    (parent,), trials = sweep_runs(tracking_uri, "tiny")
+    assert counted_runs(trials) == Counter(range(4))
+    by_number = {int(r.data.tags["sweep.trial"]): r for r in trials}
+    for trial in study.trials:
+        run = by_number[trial.number]
+        assert run.data.tags["mlflow.parentRunId"] == parent.info.run_id
+        assert run.data.params["sweep.study"] == "tiny" and run.data.params["sweep.trial"] == str(trial.number)
+        assert float(run.data.params["loss.temperature"]) == pytest.approx(trial.params["loss.temperature"])
+        assert run.data.params["sampling.k"] == str(trial.params["sampling.k"])
+        if trial.state == TrialState.PRUNED:
+            assert run.info.status == "KILLED" and "test_mAP" not in run.data.metrics
+        else:  # the objective is the run's validation metric, never its test one
+            assert run.info.status == "FINISHED" and trial.value == run.data.metrics["best_val_mAP"]
+    assert parent.info.status == "FINISHED" and parent.data.tags["sweep.best_trial"] == str(study.best_trial.number)
+
+    cfg = compose_config(["+experiment=best_tiny", f"hydra.searchpath=[file://{options.best_dir.parent}]"], tmp_path,
+                         quick=False)
+    assert cfg.loss.temperature == pytest.approx(study.best_params["loss.temperature"])
+    assert cfg.sampling.k == study.best_params["sampling.k"] and cfg.train.epochs == 6
+
+
+def test_a_killed_study_resumes_to_the_full_count_without_duplicates(real_data, tracking_uri, tiny_spec, options):
+    worker = start_worker(tiny_spec, options, n_trials=20)
+    # kill it while it trains, after two trials were counted (val mAP reported at epochs 0 and 2 of 6):
+    # its MLflow run and its trial stay RUNNING
+    training = lambda: any(s == "RUNNING" and 0 < v <= 2 for _, s, v in trial_states(options.directory))
+    wait_for(lambda: _counted(options) >= 2 and training(), worker)
+    worker.send_signal(signal.SIGKILL)
+    worker.wait(timeout=30)
+    (killed,) = [n for n, s, _ in trial_states(options.directory) if s == "RUNNING"]
+    assert {r.info.status for r in sweep_runs(tracking_uri, "tiny")[1] if r.data.tags["sweep.trial"] == str(killed)} == {"RUNNING"}
+
+    done_before = _counted(options)
+    result = run_study(load_spec(tiny_spec), dataclasses.replace(options, n_trials=done_before + 2), out=lambda _: None)
+
+    trials = result.study.trials
+    assert sum(t.state.name in COUNTED for t in trials) == done_before + 2
+    assert trials[killed].state == TrialState.FAIL
+    retried = [t for t in trials if t.system_attrs.get("failed_trial") == killed]
+    assert len(retried) == 1 and retried[0].params == trials[killed].params  # same values, tried again
+    parents, runs = sweep_runs(tracking_uri, "tiny")
+    assert len(parents) == 1
+    assert counted_runs(runs) == Counter(t.number for t in trials if t.state.name in COUNTED)
+    assert {r.info.status for r in runs if r.data.tags["sweep.trial"] == str(killed)} == {"FAILED"}
+
+
+def test_two_workers_share_one_study_without_losing_or_repeating_a_trial(real_data, tracking_uri, tiny_spec, options):
+    worker = start_worker(tiny_spec, options, n_trials=6)
+    wait_for(lambda: bool(trial_states(options.directory)), worker)  # it has opened the study
+    result = run_study(load_spec(tiny_spec), dataclasses.replace(options, n_trials=6), out=lambda _: None)
+    assert worker.wait(timeout=120) == 0, worker.stdout.read()
+
+    trials = optuna.load_study(study_name="tiny", storage=f"sqlite:///{options.directory / 'optuna.db'}").trials
+    counted = [t for t in trials if t.state.name in COUNTED]
+    assert len(counted) == 6
+    # a worker that asked in the same instant as another gives its trial up unrun (marked surplus)
+    assert all(t.user_attrs.get("sweep.surplus") for t in trials if t.state.name not in COUNTED)
+    assert len({t.user_attrs["sweep.worker"] for t in counted}) == 2
+    parents, runs = sweep_runs(tracking_uri, "tiny")
+    assert len(parents) == 1 and {r.data.tags["mlflow.parentRunId"] for r in runs} == {parents[0].info.run_id}
+    assert counted_runs(runs) == Counter(t.number for t in counted) and len(runs) == 6
+    assert result.best.value == max(t.value for t in counted if t.state == TrialState.COMPLETE)
+
+
+def _counted(options) -> int:
+    return sum(s in COUNTED for _, s, _ in trial_states(options.directory))
