@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import subprocess
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -42,16 +43,32 @@ class RunContext:
 
 
 class Tracker:
-    """Writes to one MLflow run."""
+    """Writes to one MLflow run.
+
+    Metrics are written in batches at most ``FLUSH_SECONDS`` apart (and when the run ends): one sqlite
+    write per epoch cost more than the epoch itself. ``mlflow ui`` still sees a run move every second.
+    """
+
+    FLUSH_SECONDS = 1.0
 
     def __init__(self, client: MlflowClient, run_id: str, on_metrics: MetricsListener | None = None):
         self.client, self.run_id, self.on_metrics = client, run_id, on_metrics
+        self.pending: list[Metric] = []
+        self.flushed_at = time.monotonic()
 
     def log_metrics(self, values: dict[str, float], step: int | None = None) -> None:
-        metrics = [Metric(k, float(v), mlflow.utils.time.get_current_time_millis(), step or 0) for k, v in values.items()]
-        self.client.log_batch(self.run_id, metrics=metrics)
+        now = mlflow.utils.time.get_current_time_millis()
+        self.pending += [Metric(k, float(v), now, step or 0) for k, v in values.items()]
+        if time.monotonic() - self.flushed_at >= self.FLUSH_SECONDS:
+            self.flush()
         if self.on_metrics is not None:
             self.on_metrics(values, step or 0)
+
+    def flush(self) -> None:
+        """Write the pending metrics (MLflow takes up to 1000 per batch)."""
+        for start in range(0, len(self.pending), 1000):
+            self.client.log_batch(self.run_id, metrics=self.pending[start:start + 1000])
+        self.pending, self.flushed_at = [], time.monotonic()
 
     def log_params(self, values: dict[str, object]) -> None:
         params = [Param(k, str(v)[:6000]) for k, v in values.items()]
@@ -136,11 +153,14 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
             tracker.log_dir(hydra_dir, "hydra")
         yield tracker
     except RunStopped:
+        tracker.flush()
         client.set_terminated(run.info.run_id, "KILLED")
         raise
     except BaseException:
+        tracker.flush()
         client.set_terminated(run.info.run_id, "FAILED")
         raise
+    tracker.flush()
     client.set_terminated(run.info.run_id, "FINISHED")
 
 
