@@ -15,6 +15,8 @@ call (60-150 ms); the layer therefore takes the CSR of the transpose
 """
 from __future__ import annotations
 
+import warnings
+
 import torch
 from torch import Tensor
 
@@ -72,19 +74,22 @@ def gcn_normalized_adjacency(
     coo = torch.sparse_coo_tensor(
         torch.stack([target, source]), norm, (num_nodes, num_nodes), check_invariants=False
     )
-    return int32_csr(coo.coalesce().to_sparse_csr())
+    return int32_csr(coo.coalesce())
 
 
 def csr_transpose(adj: Tensor) -> Tensor:
     """The ``(M, N)`` CSR transpose of an ``(N, M)`` CSR matrix; compute it once, it costs ~80 ms at paper scale."""
     if adj.layout != torch.sparse_csr:
         raise ValueError(f"expected a sparse CSR tensor, got layout {adj.layout}")
-    return int32_csr(adj.to_sparse_coo().t().coalesce().to_sparse_csr())
+    return int32_csr(adj.to_sparse_coo().t().coalesce())
 
 
-def int32_csr(csr: Tensor) -> Tensor:
-    """Same matrix with int32 indices where they fit: torch's MKL (LP64) kernels
-    otherwise copy int64 indices to int32 on every product."""
+def int32_csr(matrix: Tensor) -> Tensor:
+    """A coalesced COO or a CSR matrix as CSR with int32 indices where they fit: torch's MKL (LP64)
+    kernels otherwise copy int64 indices to int32 on every product."""
+    with warnings.catch_warnings():  # "sparse CSR support is in beta", once per process: known, not news
+        warnings.filterwarnings("ignore", "Sparse CSR tensor support is in beta")
+        csr = matrix if matrix.layout == torch.sparse_csr else matrix.to_sparse_csr()
     if max(csr._nnz(), *csr.shape) >= torch.iinfo(torch.int32).max:
         return csr
     return torch.sparse_csr_tensor(

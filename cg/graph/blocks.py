@@ -70,8 +70,9 @@ class BlockAdjacency:
             starts.append(start)
             blocks.append(block)
         keep = ~in_block & (value != 0)  # e.g. clamped type-5 edges: nothing to multiply
-        rest = torch.sparse_coo_tensor(torch.stack([row[keep], col[keep]]), value[keep], (n, n)).coalesce()
-        rest = int32_csr(rest.to_sparse_csr())
+        rest = torch.sparse_coo_tensor(torch.stack([row[keep], col[keep]]), value[keep], (n, n),
+                                       check_invariants=False)  # indices come from a valid matrix
+        rest = int32_csr(rest.coalesce())
         return cls(order, inverse, tuple(starts), tuple(blocks), rest, csr_transpose(rest))
 
     def __matmul__(self, h: Tensor) -> Tensor:

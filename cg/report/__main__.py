@@ -1,4 +1,4 @@
-"""``python -m cg.report [--out reports]``: rebuild the Markdown reports from MLflow alone."""
+"""``python -m cg.report [--out reports]``: rebuild the Markdown reports (and sweep figures) from MLflow alone."""
 from __future__ import annotations
 
 import argparse
@@ -8,10 +8,35 @@ from pathlib import Path
 
 import yaml
 
-from cg.report import baselines, images, unseen
-from cg.report.runs import load_runs
+from cg.report import ablations, baselines, comparison, images, index, significance, sweeps, unseen
+from cg.report.defaults import paper_defaults
+from cg.report.page import Inputs, Page, render
+from cg.report.runs import load_runs, parent_commands, split_sweeps
 
-PAGES = {"baselines.md": baselines.build, "unseen.md": unseen.build, "images.md": images.build}
+BUILDERS = (baselines.build, images.build, comparison.build, unseen.build, ablations.build, sweeps.build,
+            significance.build)
+
+
+def inputs(tracking_uri: str, experiment: str) -> Inputs:
+    runs = load_runs(tracking_uri, experiment)
+    plain, trials = split_sweeps(runs)
+    paper = yaml.safe_load(resources.files("cg.report").joinpath("paper.yaml").read_text())
+    return Inputs(plain, trials, parent_commands(runs), paper, paper_defaults())
+
+
+def write(out: Path, pages: list[Page], parents: dict[str, str]) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    figures = {name: data for page in pages for name, data in page.figures.items()}
+    for stale in sorted(out.glob("sweep_*.png")):  # a figure of a study no longer in the store would mislead
+        if stale.name not in figures:
+            stale.unlink()
+    for name, data in sorted(figures.items()):
+        (out / name).write_bytes(data)
+    for page in pages:
+        (out / page.name).write_text(render(page, parents))
+        print(f"wrote {out / page.name}")
+    (out / "README.md").write_text(index.build(pages))
+    print(f"wrote {out / 'README.md'}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -20,12 +45,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
     parser.add_argument("--experiment", default="clipgraphs")
     args = parser.parse_args(argv)
-    paper = yaml.safe_load(resources.files("cg.report").joinpath("paper.yaml").read_text())
-    runs = load_runs(args.tracking_uri, args.experiment)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name, build in PAGES.items():
-        (args.out / name).write_text(build(runs, paper))
-        print(f"wrote {args.out / name}")
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # one bar per artifact read drowns the output
+    given = inputs(args.tracking_uri, args.experiment)
+    write(args.out, [build(given) for build in BUILDERS], given.parents)
 
 
 if __name__ == "__main__":

@@ -3,13 +3,30 @@ from __future__ import annotations
 
 import mlflow
 import pandas as pd
+from mlflow.exceptions import MlflowException
 
 from cg.evaluate.metrics import TIE_POLICIES
-from cg.report.markdown import comparison_row, fmt, metric_row, provenance, table
-from cg.report.runs import latest, select
+from cg.report.markdown import comparison_row, fmt, metric_row, table
+from cg.report.page import Inputs, Page, used_runs
+from cg.report.runs import latest, mean_std, per_seed, select
 
 TABLE1 = [("ConvNeXt", "convnext"), ("ViT", "vit"), ("RN50", "rn50"), ("RoBERTa", "roberta"), ("GloVe", "glove")]
+CLIP_TEXT = ("convnext", "vit", "rn50")
 HOUSEKEEP = [("GloVe-CM", "housekeep_glove_cm"), ("RoBERTa-CM", "housekeep_roberta_cm"), ("ZS-MLM", "housekeep_zs_mlm")]
+LABELS = dict((enc, label) for label, enc in TABLE1 + HOUSEKEEP + [("GPT-3", "gpt3")])
+TABLE1_COMMAND = "python -m cg.run -m method=baseline encoder=vit,rn50,convnext,roberta,glove"
+
+
+def encoder_runs(runs: pd.DataFrame, encoder: str) -> pd.DataFrame:
+    """The newest baseline run of each seed for one encoder (baselines are deterministic: usually one)."""
+    return per_seed(select(runs, method="baseline", encoder=encoder))
+
+
+def best_encoder(runs: pd.DataFrame, encoders=tuple(enc for _, enc in TABLE1)) -> str | None:
+    """The encoder among ``encoders`` with the best mean test mAP (ties: the first listed), or None."""
+    scored = [(mean_std(encoder_runs(runs, enc), "test_mAP"), enc) for enc in encoders]
+    scored = [(stats[0], -i, enc) for i, (stats, enc) in enumerate(scored) if stats is not None]
+    return max(scored)[2] if scored else None
 
 
 def notes_of(run: pd.Series | None) -> list[str]:
@@ -18,7 +35,7 @@ def notes_of(run: pd.Series | None) -> list[str]:
         return []
     try:
         return mlflow.artifacts.load_text(f"runs:/{run.run_id}/test_notes.txt").splitlines()
-    except Exception:  # a run without notes has no such artifact
+    except (MlflowException, OSError):  # a run without notes has no such artifact
         return []
 
 
@@ -28,41 +45,50 @@ def tie_table(run: pd.Series | None) -> str:
     return table(rows)
 
 
-def build(runs: pd.DataFrame, paper: dict) -> str:
-    base = select(runs, method="baseline")
-    pick = {enc: latest(select(base, encoder=enc)) for _, enc in TABLE1 + HOUSEKEEP + [("GPT-3", "gpt3")]}
-    used = pd.DataFrame([r for r in pick.values() if r is not None])
-    gpt, glove = pick["gpt3"], pick["glove"]
-    parts = [
-        "# Baselines: Table I, GPT-3 (Table V) and Housekeep\n",
-        provenance(used),
+def missing_of(cells: dict[str, pd.DataFrame]) -> list[str]:
+    lines = []
+    for enc, runs in cells.items():
+        if runs.empty:
+            lines.append(f"{LABELS[enc]} (`encoder={enc}`): no finished baseline run; "
+                         f"`python -m cg.run method=baseline encoder={enc}`.")
+    return lines
+
+
+def build(inputs: Inputs) -> Page:
+    cells = {enc: encoder_runs(inputs.runs, enc) for enc in LABELS}
+    paper = inputs.paper
+    gpt, glove = latest(cells["gpt3"]), latest(cells["glove"])
+    sections = [
         "## Table I: language embeddings (cosine similarity of object and room names)\n",
-        table([comparison_row(label, pick[enc], paper["table1"].get(enc)) for label, enc in TABLE1]),
-        "Missing cells (`-`) are runs not made yet: `python -m cg.run -m method=baseline encoder=vit,rn50,convnext,roberta,glove`.\n",
+        table([comparison_row(label, cells[enc], paper["table1"].get(enc)) for label, enc in TABLE1]),
+        f"Missing cells (`-`) are runs not made yet: `{TABLE1_COMMAND}`.\n",
         "### GloVe ties\n",
         "mAP follows scikit-learn (tied scores share one threshold). Hit@k depends on how ties are broken; "
         "our headline uses the expected value over random tie orders. All four policies:\n",
         tie_table(glove),
         *[f"- {n}" for n in notes_of(glove)],
         "\n## Table V, GPT-3 row\n",
-        table([comparison_row("GPT-3", gpt, paper["table5"]["gpt3"])]),
+        table([comparison_row("GPT-3", cells["gpt3"], paper["table5"]["gpt3"])]),
         gpt3_note(gpt, paper["table5"]["gpt3"]),
         "\n## Housekeep's object-room score matrices (not in the paper)\n",
-        table([metric_row(label, pick[enc]) for label, enc in HOUSEKEEP]),
-        *[f"- {label}: {n}" for label, enc in HOUSEKEEP for n in notes_of(pick[enc])],
+        table([metric_row(label, latest(cells[enc])) for label, enc in HOUSEKEEP]),
+        *[f"- {label}: {n}" for label, enc in HOUSEKEEP for n in notes_of(latest(cells[enc]))],
     ]
-    return "\n".join(parts) + "\n"
+    return Page("baselines.md", "Baselines: Table I, GPT-3 (Table V) and Housekeep",
+                "Table I (language embeddings), Table V's GPT-3 row, Housekeep's score matrices",
+                used_runs(list(cells.values())), sections, missing_of(cells))
 
 
 def gpt3_note(run: pd.Series | None, paper: dict) -> str:
     if run is None:
         return ""
     notes = notes_of(run)
-    ours = run.get("metrics.test_mAP")
+    ours, n = run.get("metrics.test_mAP"), run.get("metrics.test_n_objects")
+    covered = "the objects they cover" if n is None or pd.isna(n) else f"the {int(n)} objects they cover"
     why = (
-        f"Our GPT-3 mAP is {ours:.3f} against the paper's {paper['mAP']:.2f}. We evaluate the released "
-        f"rankings on the {int(run.get('metrics.test_n_objects'))} objects they cover, against the released "
-        "ground truth; the paper does not say which objects or ground truth its 0.66 used, and the file "
-        "needed the repairs below (a repeated room keeps its best position; missing rooms rank last)."
+        f"Our GPT-3 mAP is {fmt(ours)} against the paper's {paper['mAP']:.2f}. We evaluate the released "
+        f"rankings on {covered}, against the released ground truth; the paper does not say which objects "
+        "or ground truth its number used, and the file needed the repairs below (a repeated room keeps its "
+        "best position; missing rooms rank last)."
     )
     return "\n".join([why, "", *[f"- {n}" for n in notes]]) + "\n"

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import yaml
 from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.initialize import get_gh_backup, restore_gh_from_backup
 
 import cg.config  # noqa: F401  (registers the schemas that conf/ extends)
 
@@ -19,8 +21,13 @@ NUMBERS = ("loss.temperature", "sampling.k")
 
 def paper_defaults(conf: Path = CONF) -> dict[str, object]:
     """``{"method": "clipgraphs", ..., "loss.temperature": <float>, "sampling.k": <int>}`` of the default config."""
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose("config", return_hydra_config=True)
+    backup = get_gh_backup()  # a caller's Hydra (a test, an app) is put back as it was
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            cfg = compose("config", return_hydra_config=True)
+    finally:
+        restore_gh_from_backup(backup)
     choices = cfg.hydra.runtime.choices
     values = {group: choices[group] for group in GROUPS}
     for key in NUMBERS:
@@ -35,12 +42,16 @@ def options(group: str, conf: Path = CONF) -> list[str]:
 
 
 def ablation_grids(conf: Path = CONF) -> dict[str, tuple[str, list[str]]]:
-    """``{swept key: (ablation name, values)}`` from the comma lists in ``conf/ablation/*.yaml``."""
+    """``{swept key: (ablation name, values)}`` from the one-axis comma lists in ``conf/ablation/*.yaml``.
+
+    Grids over several axes (a full factorial) are left out: they do not vary one axis at a time.
+    """
     grids = {}
     for path in sorted((conf / "ablation").glob("*.yaml")):
         params = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweeper", {}).get("params") or {}
-        for key, spec in params.items():
-            text = str(spec)
-            if "(" not in text:  # range(...), choice(...) and interval(...) sweeps are Optuna's, not a grid
-                grids[key.lstrip("+~")] = (path.stem, [v.strip() for v in text.split(",")])
+        if len(params) != 1:
+            continue
+        (key, spec), = params.items()
+        if "(" not in str(spec):  # range(...), choice(...) and interval(...) are not plain lists
+            grids[key.lstrip("+~")] = (path.stem, [v.strip() for v in str(spec).split(",")])
     return grids

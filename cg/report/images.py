@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import pandas as pd
 
-from cg.report.markdown import comparison_row, provenance, table
-from cg.report.runs import latest, select
+from cg.report.defaults import NUMBERS
+from cg.report.markdown import comparison_row, table
+from cg.report.page import Inputs, Page, used_runs
+from cg.report.runs import per_seed, select
 
 ARCHS = [("ConvNeXt", "convnext"), ("ViT", "vit"), ("RN50", "rn50")]
 TABLES = [  # (paper table, title, method, inference)
@@ -13,35 +15,48 @@ TABLES = [  # (paper table, title, method, inference)
     ("table4", "Table IV: CLIPGraphs trained on images, queried with object text embeddings", "clipgraphs", "text"),
 ]
 NOT_RUN = "not run: needs image features, see README"
+COMMANDS = {  # the README's commands that fill each table
+    "zero_shot": "python -m cg.run -m method=zero_shot protocol=seen features=images arch={arch} images=DIR",
+    "clipgraphs": "python -m cg.run -m protocol=seen features=images inference={inference} arch={arch} images=DIR",
+}
 
 
-def image_runs(runs: pd.DataFrame, method: str, inference: str, arch: str) -> pd.DataFrame:
-    chosen = select(runs, method=method, features="images", protocol="seen", inference=inference, arch=arch)
+def image_runs(runs: pd.DataFrame, defaults: dict, method: str, inference: str, arch: str) -> pd.DataFrame:
+    """The newest run of each seed for one cell; CLIPGraphs cells keep the paper's choice in every other group.
+
+    T and K are not held: no ablation varies them on images, and small image sets need a smaller K.
+    """
+    setting = {"method": method, "features": "images", "protocol": "seen", "inference": inference, "arch": arch}
     if method == "clipgraphs":
-        chosen = select(chosen, model="gcn", loss="clipgraphs", edges="paper", sampling="room_anchor")
-    return chosen
+        setting = {**{k: v for k, v in defaults.items() if k not in NUMBERS}, **setting}
+    return per_seed(select(runs, **setting))
 
 
-def label(name: str, run: pd.Series | None) -> str:
-    if run is None:
-        return name
-    synthetic = run.get("tags.cg.features.random_init") == "true"
-    return f"{name} (synthetic: random-init encoder)" if synthetic else name
+def synthetic(runs: pd.DataFrame) -> bool:
+    """Whether any of ``runs`` encoded generated images with a randomly initialised encoder (a pipeline test)."""
+    column = "tags.cg.features.random_init"
+    return not runs.empty and column in runs and runs[column].eq("true").any()
 
 
-def build(runs: pd.DataFrame, paper: dict) -> str:
-    parts = ["# Image features: Tables II-IV (seen categories, 15:5:10 images per object)\n"]
-    used = []
+def label(name: str, runs: pd.DataFrame) -> str:
+    return f"{name} (synthetic: random-init encoder)" if synthetic(runs) else name
+
+
+def build(inputs: Inputs) -> Page:
+    sections, used, missing = [], [], []
     for key, title, method, inference in TABLES:
         rows = []
         for name, arch in ARCHS:
-            run = latest(image_runs(runs, method, inference, arch))
-            if run is not None:
-                used.append(run)
-            row = comparison_row(label(name, run), run, paper[key].get(arch))
-            rows.append({**row, "note": NOT_RUN if run is None else ""})
-        parts += [f"## {title}\n", table(rows)]
-    parts.insert(1, provenance(pd.DataFrame(used)))
-    parts.append("Rows marked synthetic come from generated images encoded by a randomly initialised "
-                 "open_clip model: they test the pipeline and say nothing about CLIPGraphs.\n")
-    return "\n".join(parts) + "\n"
+            runs = image_runs(inputs.runs, inputs.defaults, method, inference, arch)
+            used.append(runs)
+            row = comparison_row(label(name, runs), runs, inputs.paper[key].get(arch))
+            rows.append({**row, "note": NOT_RUN if runs.empty else ""})
+            if runs.empty:
+                command = COMMANDS[method].format(arch=arch, inference=inference)
+                missing.append(f"{title.split(':')[0]}, {name}: no image-feature runs; `{command}`.")
+        sections += [f"## {title}\n", table(rows)]
+    sections.append("Rows marked synthetic come from generated images encoded by a randomly initialised "
+                    "open_clip model: they test the pipeline and say nothing about CLIPGraphs. Several seeds "
+                    "show mean ± std (n=seeds); Δ is the mean minus the paper's value.\n")
+    return Page("images.md", "Image features: Tables II-IV (seen categories, 15:5:10 images per object)",
+                "Tables II-IV (image features, seen categories)", used_runs(used), sections, missing)

@@ -14,8 +14,14 @@ def fmt(value: float | None) -> str:
     return "-" if value is None or pd.isna(value) else f"{value:.3f}"
 
 
+def signed(value: float) -> str:
+    """``+0.012``; a difference that rounds to zero reads ``+0.000`` whatever its sign."""
+    text = f"{value:+.3f}"
+    return "+0.000" if text == "-0.000" else text
+
+
 def delta(ours: float | None, paper: float | None) -> str:
-    return "-" if ours is None or paper is None or pd.isna(ours) else f"{ours - paper:+.3f}"
+    return "-" if ours is None or paper is None or pd.isna(ours) else signed(ours - paper)
 
 
 def fmt_mean_std(stats: tuple[float, float, int] | None) -> str:
@@ -54,16 +60,17 @@ def table(rows: list[dict]) -> str:
 
 
 def commands(runs: pd.DataFrame, parents: dict[str, str]) -> list[str]:
-    """One line per command that made ``runs``; jobs of a multirun or a study show their parent's command."""
+    """One line per command that made ``runs``; jobs of a multirun or a sweep study show their parent's command."""
     parent = runs["tags.mlflow.parentRunId"] if "tags.mlflow.parentRunId" in runs else pd.Series(None, index=runs.index)
     own = runs["tags.cg.command"] if "tags.cg.command" in runs else pd.Series(None, index=runs.index)
     counts: Counter = Counter()
     for parent_id, own_command in zip(parent, own):
         if isinstance(parent_id, str) and parent_id in parents:
-            counts[(parents[parent_id], "multirun")] += 1
+            counts[(parents[parent_id], "parent")] += 1
         elif isinstance(own_command, str):
             counts[(own_command, "run")] += 1
-    return [f"- `{command}` ({kind}, {n} run{'s' if n > 1 else ''} used here)" for (command, kind), n in sorted(counts.items())]
+    return [f"- `{command}`: parent run, {n} of its runs used here" if kind == "parent"
+            else f"- `{command}`: {n} run{'s' if n > 1 else ''}" for (command, kind), n in sorted(counts.items())]
 
 
 def provenance(runs: pd.DataFrame, parents: dict[str, str]) -> str:

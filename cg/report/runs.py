@@ -7,20 +7,23 @@ from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 METRICS = ("mAP", "hit1", "hit3", "hit5", "mrr")
+ROLES = ("job", "trial")  # cg.role of a run that evaluates something (a sweep trial is "trial")
 STUDY = "params.sweep.study"  # set on every trial of a sweep study
 
 
-def load_runs(tracking_uri: str, experiment: str) -> pd.DataFrame:
-    """Finished job runs (parents excluded) with ``params.*``, ``metrics.*``, ``tags.*`` columns; oldest first."""
+def load_runs(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES) -> pd.DataFrame:
+    """Finished runs whose ``cg.role`` is one of ``roles`` (parents excluded), with ``params.*``, ``metrics.*``,
+    ``tags.*`` columns; oldest first."""
     mlflow.set_tracking_uri(tracking_uri)
     if mlflow.get_experiment_by_name(experiment) is None:
         return pd.DataFrame()
-    runs = mlflow.search_runs(
-        experiment_names=[experiment],
-        filter_string="attributes.status = 'FINISHED' and tags.`cg.role` = 'job'",
-        output_format="pandas",
-    )
-    return runs.sort_values(["start_time", "run_id"]).reset_index(drop=True)
+    found = [mlflow.search_runs(experiment_names=[experiment], output_format="pandas",
+                                filter_string=f"attributes.status = 'FINISHED' and tags.`cg.role` = '{role}'")
+             for role in roles]
+    found = [f for f in found if not f.empty]
+    if not found:
+        return pd.DataFrame()
+    return pd.concat(found).sort_values(["start_time", "run_id"]).reset_index(drop=True)
 
 
 def parent_commands(runs: pd.DataFrame) -> dict[str, str]:

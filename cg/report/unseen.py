@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from cg.report.markdown import fmt_mean_std, provenance, table
-from cg.report.runs import latest_per, mean_std, select
+from cg.report.markdown import fmt_mean_std, table
+from cg.report.page import Inputs, Page, used_runs
+from cg.report.runs import mean_std, per_seed, select
 
 ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
 COLUMNS = [  # (label, method, model): what each column holds
@@ -14,22 +15,33 @@ COLUMNS = [  # (label, method, model): what each column holds
     ("ours: residual GCN", "clipgraphs", "gcn_residual"),
     ("ours: propagation", "clipgraphs", "propagation"),
 ]
-KEYS = ["method", "arch", "model", "seed"]
+TEXT = {"protocol": "unseen", "features": "released_text"}
 
 
-def cell_runs(runs: pd.DataFrame, arch: str, method: str, model: str | None) -> pd.DataFrame:
-    chosen = select(runs, method=method, arch=arch, protocol="unseen", features="released_text")
-    chosen = chosen if model is None else select(chosen, model=model)
-    if method == "clipgraphs":  # the paper's recipe in every other axis
-        chosen = select(chosen, loss="clipgraphs", edges="paper", sampling="room_anchor", inference="nodes")
-    return latest_per(chosen, KEYS)
+def cell_runs(runs: pd.DataFrame, defaults: dict, arch: str, method: str, model: str | None) -> pd.DataFrame:
+    """The newest run of each seed for one cell; trained cells keep the paper setting in every other axis."""
+    if method == "clipgraphs":
+        return per_seed(select(runs, **{**defaults, **TEXT, "arch": arch, "model": model}))
+    return per_seed(select(runs, method=method, arch=arch, **TEXT))
 
 
-def build(runs: pd.DataFrame, paper: dict) -> str:
-    cells = {(arch, label): cell_runs(runs, arch, method, model) for _, arch in ARCHS for label, method, model in COLUMNS}
-    used = pd.concat([c for c in cells.values() if not c.empty]) if any(not c.empty for c in cells.values()) else pd.DataFrame()
-    parts = ["# Unseen categories: test objects never seen in training\n", provenance(used),
-             "Housekeep's object split (110 train / 27 val / 132 test objects), one node per object from the "
+def command(arch: str, method: str, model: str | None) -> str:
+    if method == "clipgraphs":
+        return f"python -m cg.run arch={arch} model={model}"
+    return f"python -m cg.run method={method} arch={arch}"
+
+
+def missing_of(cells: dict) -> list[str]:
+    return [f"{name} / {label}: no finished run in the paper setting; `{command(arch, method, model)}` "
+            "(add `seed=` values for more seeds)."
+            for name, arch in ARCHS for label, method, model in COLUMNS if cells[(arch, label)].empty]
+
+
+def build(inputs: Inputs) -> Page:
+    cells = {(arch, label): cell_runs(inputs.runs, inputs.defaults, arch, method, model)
+             for _, arch in ARCHS for label, method, model in COLUMNS}
+    used = used_runs(list(cells.values()))
+    parts = ["Housekeep's object split (110 train / 27 val / 132 test objects), one node per object from the "
              "released CLIP text embeddings, rooms from room-name embeddings. Mean ± std over seeds of the "
              "test metric; model selection (early stopping) uses val mAP only.\n"]
     for metric, title in (("test_mAP", "Test mAP"), ("test_hit1", "Test Hit@1"), ("best_val_mAP", "Val mAP (selection)")):
@@ -38,7 +50,9 @@ def build(runs: pd.DataFrame, paper: dict) -> str:
         parts += [f"## {title}\n", table(rows)]
     parts.append(verdict(cells))
     parts.append(annotation_agreement(used))
-    return "\n".join(parts) + "\n"
+    return Page("unseen.md", "Unseen categories: test objects never seen in training",
+                "unseen categories: zero-shot vs CLIPGraphs vs the no-graph ablation vs our variants",
+                used, [p for p in parts if p], missing_of(cells))
 
 
 def annotation_agreement(runs: pd.DataFrame) -> str:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from optuna.study import Study
-from optuna.trial import FrozenTrial
+from optuna.trial import FrozenTrial, TrialState
 
 from cg.sweep.spec import SweepSpec
 from cg.tracking.mlflow_run import git_commit
@@ -48,10 +48,14 @@ class Tracking:
         for run in self.client.search_runs([self.experiment_id], query):
             self.client.set_terminated(run.info.run_id, "FAILED")
 
-    def close_parent(self, run_id: str, best: FrozenTrial, objective: str) -> None:
-        """Record the best trial on the parent and end it FINISHED (a later, larger --n-trials reopens it)."""
+    def close_parent(self, run_id: str, study: Study, best: FrozenTrial, objective: str) -> None:
+        """Record the best trial and the trial counts per state (``n_complete``, ``n_pruned``, ``n_fail``)
+        on the parent and end it FINISHED (a later, larger --n-trials reopens it)."""
         self.client.set_tag(run_id, "sweep.best_trial", str(best.number))
         self.client.log_metric(run_id, objective, best.value)
+        for state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL):
+            count = len(study.get_trials(deepcopy=False, states=(state,)))
+            self.client.log_metric(run_id, f"n_{state.name.lower()}", count)
         self.client.set_terminated(run_id, "FINISHED")
 
     def _exists(self, run_id: str) -> bool:

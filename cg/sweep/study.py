@@ -67,7 +67,7 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
     best = _best(study)
     if best is None:
         return SweepResult(study, None, None)
-    tracking.close_parent(parent, best, spec.objective)
+    tracking.close_parent(parent, study, best, spec.objective)
     return SweepResult(study, best, write_best(options.best_dir, name, spec, base, best))
 
 

@@ -1,5 +1,4 @@
 """The report from a tiny MLflow store whose metrics the test chose: every cell is checked by hand."""
-import mlflow
 from mlflow.tracking import MlflowClient
 
 from cg.report.__main__ import main
@@ -21,7 +20,8 @@ def test_report_cells_from_known_runs(tracking_uri, tmp_path):
     log_run(client, exp, {"method": "baseline", "encoder": "vit"}, {"test_mAP": 0.5, "test_hit1": 0.25, "test_hit3": 0.5, "test_hit5": 0.75})
     log_run(client, exp, {"method": "baseline", "encoder": "vit"}, {"test_mAP": 0.46, "test_hit1": 0.2, "test_hit3": 0.5, "test_hit5": 0.7})
     common = {"method": "clipgraphs", "arch": "vit", "model": "gcn", "protocol": "unseen", "features": "released_text",
-              "loss": "clipgraphs", "edges": "paper", "sampling": "room_anchor", "inference": "nodes"}
+              "loss": "clipgraphs", "edges": "paper", "sampling": "room_anchor", "inference": "nodes",
+              "loss.temperature": "0.1", "sampling.k": "10"}
     for seed, value in enumerate([0.3, 0.4, 0.5]):
         log_run(client, exp, {**common, "seed": str(seed)}, {"test_mAP": value, "test_hit1": value / 2})
     zero = {"method": "zero_shot", "arch": "vit", "model": "gcn", "protocol": "unseen", "features": "released_text", "seed": "0"}

@@ -1,0 +1,98 @@
+"""reports/ablations.md: one table per ablation axis, every other axis at the paper setting."""
+from __future__ import annotations
+
+import pandas as pd
+
+from cg.report.defaults import ablation_grids, options
+from cg.report.markdown import fmt_mean_std, signed, table
+from cg.report.page import Inputs, Page, used_runs
+from cg.report.runs import mean_std, per_seed, select
+
+AXES = [  # (title, the param that varies)
+    ("Loss", "loss"),
+    ("Edges", "edges"),
+    ("Sampling", "sampling"),
+    ("Model", "model"),
+    ("K: negatives per sample", "sampling.k"),
+    ("T: temperature", "loss.temperature"),
+]
+
+
+def numeric(defaults: dict, axis: str) -> bool:
+    return isinstance(defaults[axis], (int, float)) and not isinstance(defaults[axis], bool)
+
+
+def value_runs(runs: pd.DataFrame, defaults: dict, axis: str) -> dict[str, pd.DataFrame]:
+    """``{option: newest run per seed}`` of the runs that differ from the paper setting in ``axis`` alone."""
+    others = select(runs, **{k: v for k, v in defaults.items() if k != axis})
+    column = f"params.{axis}"
+    if others.empty or column not in others:
+        return {}
+    raw = others[column].dropna()
+    if numeric(defaults, axis):
+        values = pd.to_numeric(raw, errors="coerce").dropna()
+        return {f"{v:g}": per_seed(others.loc[values.index[values == v]]) for v in sorted(values.unique())}
+    return {v: per_seed(others.loc[raw.index[raw == v]]) for v in sorted(raw.unique())}
+
+
+def candidates(defaults: dict, axis: str) -> tuple[list[str], str | None]:
+    """(the values the axis should have, the ablation grid that lists them if any)."""
+    grid = ablation_grids().get(axis)
+    name = grid[0] if grid else None
+    if numeric(defaults, axis):
+        values = {f"{float(v):g}" for v in (grid[1] if grid else [])} | {f"{defaults[axis]:g}"}
+        return sorted(values, key=float), name
+    return (grid[1] if grid else options(axis)), name
+
+
+def rows_of(cells: dict[str, pd.DataFrame], default: str) -> list[dict]:
+    base = mean_std(cells.get(default, pd.DataFrame()), "test_mAP")
+    rows = []
+    for value, runs in cells.items():
+        test = mean_std(runs, "test_mAP")
+        gain = "-" if base is None or test is None or value == default else signed(test[0] - base[0])
+        rows.append({"option": value + (" (default)" if value == default else ""),
+                     "test mAP": fmt_mean_std(test), "Δ mAP vs default": gain,
+                     "test Hit@1": fmt_mean_std(mean_std(runs, "test_hit1")),
+                     "val mAP": fmt_mean_std(mean_std(runs, "best_val_mAP"))})
+    return rows
+
+
+def missing_of(title: str, axis: str, cells: dict, wanted: list[str], grid: str | None) -> list[str]:
+    absent = [v for v in wanted if v not in cells]
+    lines = []
+    if absent:
+        also = f" (or the whole grid: `python -m cg.run -m +ablation={grid}`)" if grid else ""
+        lines.append(f"{title}: {', '.join(f'`{v}`' for v in absent)} not run at the paper setting; "
+                     f"`python -m cg.run -m {axis}={','.join(absent)}`{also}.")
+    if len(wanted) == 1 and grid is None and len(cells) <= 1:
+        lines.append(f"{title}: only the default has runs and no grid in `conf/ablation/` sweeps `{axis}`; "
+                     f"other values: `python -m cg.run -m {axis}=A,B,...`.")
+    return lines
+
+
+def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFrame], list[str]]:
+    defaults = inputs.defaults
+    default = f"{defaults[axis]:g}" if numeric(defaults, axis) else str(defaults[axis])
+    cells = value_runs(inputs.runs, defaults, axis)
+    wanted, grid = candidates(defaults, axis)
+    body = table(rows_of(cells, default)) if cells else "_No runs at the paper setting._\n"
+    return f"## {title} (`{axis}`)\n\n{body}", list(cells.values()), missing_of(title, axis, cells, wanted, grid)
+
+
+def setting(defaults: dict) -> str:
+    return ", ".join(f"`{k}={v}`" for k, v in defaults.items())
+
+
+def build(inputs: Inputs) -> Page:
+    sections = ["Each table varies one axis; every other axis stays at the paper setting "
+                f"({setting(inputs.defaults)}). Mean ± std over seeds (n=seeds); val mAP is the model-selection "
+                "score. Sweep trials are not counted here (see sweeps.md).\n"]
+    used, missing = [], []
+    for title, axis in AXES:
+        text, runs, absent = section(inputs, title, axis)
+        sections.append(text)
+        used += runs
+        missing += absent
+    return Page("ablations.md", "Ablations: one axis at a time", "one table per ablation axis (loss, edges, sampling, model, K, T)",
+                used_runs(used), sections, missing)

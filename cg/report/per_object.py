@@ -1,0 +1,28 @@
+"""Per-object AP read back from each run's ``test_per_object.csv`` artifact."""
+from __future__ import annotations
+
+import io
+
+import mlflow
+import pandas as pd
+from mlflow.exceptions import MlflowException
+
+ARTIFACT = "test_per_object.csv"
+
+
+def run_ap(run_id: str) -> pd.Series | None:
+    """``object -> AP`` of one run (objects scored several times, e.g. per image, averaged); None without the artifact."""
+    try:
+        text = mlflow.artifacts.load_text(f"runs:/{run_id}/{ARTIFACT}")
+    except (MlflowException, OSError):  # an older run or a failed upload has no such artifact
+        return None
+    frame = pd.read_csv(io.StringIO(text), usecols=["object", "ap"])
+    return frame.groupby("object")["ap"].mean()
+
+
+def mean_ap(runs: pd.DataFrame) -> tuple[pd.Series, int]:
+    """(``object -> AP`` averaged over ``runs`` (seeds) that have the artifact, sorted by object; how many had it)."""
+    found = [ap for ap in (run_ap(r) for r in sorted(runs["run_id"])) if ap is not None] if not runs.empty else []
+    if not found:
+        return pd.Series(dtype=float), 0
+    return pd.concat(found).groupby(level=0).mean().sort_index(), len(found)

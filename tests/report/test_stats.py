@@ -1,0 +1,39 @@
+"""The paired-test functions on arrays small enough to check by hand."""
+import math
+
+import numpy as np
+import pandas as pd
+from scipy.stats import wilcoxon
+
+from cg.report.stats import bootstrap_mean_ci, paired, paired_test, wilcoxon_signed_rank
+
+
+def test_paired_aligns_by_object_name_and_drops_unshared():
+    a = pd.Series({"cup": 0.5, "apple": 1.0, "bowl": 0.25})
+    b = pd.Series({"bowl": 0.5, "cup": 0.2, "drill": 1.0})
+    x, y = paired(a, b)
+    assert x.tolist() == [0.25, 0.5] and y.tolist() == [0.5, 0.2]  # bowl, cup
+
+
+def test_wilcoxon_is_scipys_two_sided_and_undefined_without_differences():
+    diff = np.array([0.3, -0.1, 0.2, 0.0, 0.4, -0.05])
+    expected = wilcoxon(diff)
+    assert wilcoxon_signed_rank(diff) == (float(expected.statistic), float(expected.pvalue))
+    assert all(math.isnan(v) for v in wilcoxon_signed_rank(np.zeros(4)))
+
+
+def test_bootstrap_is_seeded_and_brackets_the_mean():
+    diff = np.array([0.1, 0.2, 0.3, -0.1, 0.5])
+    low, high = bootstrap_mean_ci(diff, resamples=2000, seed=3)
+    assert (low, high) == bootstrap_mean_ci(diff, resamples=2000, seed=3)
+    assert low < diff.mean() < high
+    assert bootstrap_mean_ci(np.full(3, 0.25)) == (0.25, 0.25)
+
+
+def test_paired_test_counts_pairs_and_zeros():
+    a = pd.Series({"a": 1.0, "b": 0.5, "c": 0.5, "d": 0.2})
+    b = pd.Series({"a": 0.5, "b": 0.5, "c": 0.25, "d": 0.1, "e": 1.0})
+    test = paired_test(a, b)
+    assert (test.n, test.nonzero) == (4, 3)
+    assert math.isclose(test.mean_diff, (0.5 + 0 + 0.25 + 0.1) / 4)
+    assert paired_test(a, pd.Series({"z": 1.0})) is None
