@@ -11,6 +11,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from cg.sweep.spec import SweepSpec
 from cg.tracking.mlflow_run import git_commit
+from cg.tracking.store import open_store
 
 PARENT_ATTR = "mlflow_parent_run_id"
 
@@ -25,9 +26,7 @@ class Tracking:
     @classmethod
     def open(cls, uri: str, experiment: str) -> Tracking:
         """Connect (creating the store's tables and the experiment if needed: hold the study lock)."""
-        client = MlflowClient(uri)
-        found = client.get_experiment_by_name(experiment)
-        return cls(client, found.experiment_id if found else client.create_experiment(experiment))
+        return cls(*open_store(uri, experiment))
 
     def parent_run(self, study: Study, spec: SweepSpec, command: str) -> str:
         """The parent named by the study, reopened, or a new one recorded in the study."""

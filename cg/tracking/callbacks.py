@@ -4,12 +4,12 @@ from __future__ import annotations
 import os
 import sys
 
-import mlflow
 from hydra.experimental.callback import Callback
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.tracking.mlflow_run import PARENT_RUN_ENV, git_commit
+from cg.tracking.store import open_store
 
 
 class ParentRunCallback(Callback):
@@ -23,10 +23,7 @@ class ParentRunCallback(Callback):
         self.run_id: str | None = None
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
-        mlflow.set_tracking_uri(config.tracking.uri)
-        client = MlflowClient()
-        experiment = client.get_experiment_by_name(config.tracking.experiment)
-        experiment_id = experiment.experiment_id if experiment else client.create_experiment(config.tracking.experiment)
+        client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
         command = "python -m cg.run " + " ".join(sys.argv[1:])
         tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit()}
         run = client.create_run(experiment_id, tags=tags, run_name="multirun " + " ".join(sys.argv[1:]))

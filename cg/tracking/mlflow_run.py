@@ -21,6 +21,8 @@ from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
+from cg.tracking.store import open_store
+
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
 _BATCH = 100  # MLflow's limit of params per log_batch call
 
@@ -134,10 +136,8 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     ``choices`` maps each config group to its chosen option (logged as params under the group name).
     """
     context = context or RunContext()
-    mlflow.set_tracking_uri(cfg.tracking.uri)
-    client = MlflowClient()
-    experiment = client.get_experiment_by_name(cfg.tracking.experiment)
-    experiment_id = experiment.experiment_id if experiment else client.create_experiment(cfg.tracking.experiment)
+    mlflow.set_tracking_uri(cfg.tracking.uri)  # artifact helpers used inside the run (log_figure) read it
+    client, experiment_id = open_store(cfg.tracking.uri, cfg.tracking.experiment)
     # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
     tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job", "cg.threads": str(torch.get_num_threads())}
     if os.environ.get(PARENT_RUN_ENV):

@@ -1,10 +1,13 @@
 """Runs land in a real MLflow store with params, metrics and artifacts; a failure marks the run FAILED."""
+import sqlite3
+
 import mlflow
 import pytest
 from mlflow.tracking import MlflowClient
 
 from cg.run import run
 from cg.tracking import tracked_run
+from cg.tracking.store import open_store
 from tests.conftest import compose_config
 
 
@@ -34,3 +37,21 @@ def test_a_failing_job_marks_its_run_failed(tracking_uri, tmp_path):
             raise RuntimeError("boom")
     (found,) = mlflow.search_runs(experiment_names=["clipgraphs"], output_format="list")
     assert found.info.status == "FAILED"
+
+
+def test_a_store_opened_for_runs_is_sqlite_wal_and_keeps_its_experiment(tracking_uri, tmp_path):
+    client, first = open_store(tracking_uri, "clipgraphs")
+    _, again = open_store(tracking_uri, "clipgraphs")
+    assert first == again == client.get_experiment_by_name("clipgraphs").experiment_id
+    with sqlite3.connect(tmp_path / "mlflow.db") as connection:
+        assert connection.execute("PRAGMA journal_mode").fetchone() == ("wal",)
+
+
+def test_a_batched_metric_history_is_complete_when_the_run_ends(tracking_uri, tmp_path):
+    cfg = compose_config(["method=baseline"], tmp_path)
+    with tracked_run(cfg, {}, "test") as tracker:
+        for step in range(50):  # well under a second: nothing is written until the run ends
+            tracker.log_metrics({"train_loss": 1.0 / (step + 1)}, step)
+        run_id = tracker.run_id
+    history = MlflowClient(tracking_uri).get_metric_history(run_id, "train_loss")
+    assert sorted(m.step for m in history) == list(range(50))
