@@ -39,12 +39,14 @@ class BlockAdjacency:
         return self.rest.shape
 
     @classmethod
-    def from_csr(cls, adj: Tensor, groups: Tensor, min_density: float = 0.25) -> BlockAdjacency:
+    def from_csr(cls, adj: Tensor, groups: Tensor, min_density: float = 0.25, min_size: int = 64) -> BlockAdjacency:
         """Split the ``(N, N)`` CSR ``adj`` by ``groups (N,)`` (a group id per node, ``-1`` for none).
 
-        A group's block is kept dense when at least ``min_density`` of its entries are non-zero (a
-        sparse block, e.g. with ``edges=no_same_room``, would only waste a dense product); its
-        entries go to the rest otherwise. Entries that are exactly zero are dropped from the rest.
+        A group's block is kept dense when it has at least ``min_size`` nodes (below that, a product per
+        block costs more in calls than it saves) and at least ``min_density`` of its entries are non-zero
+        (a sparse block, e.g. with ``edges=no_same_room``, would only waste a dense product); its entries
+        go to the rest otherwise. Entries that are exactly zero are dropped from the rest. Without any
+        dense block this is the CSR with its transpose kept, and a product is one sparse product.
         """
         n = adj.shape[0]
         if groups.shape != (n,):
@@ -54,7 +56,7 @@ class BlockAdjacency:
         same = (groups[row] == groups[col]) & (groups[row] >= 0)
         ids, sizes = torch.unique(groups[groups >= 0], return_counts=True)
         inner = torch.bincount(groups[row[same]], minlength=int(groups.max()) + 1 if n else 0)
-        dense = {int(g) for g, s in zip(ids, sizes) if inner[g] >= min_density * int(s) ** 2}
+        dense = {int(g) for g, s in zip(ids, sizes) if s >= min_size and inner[g] >= min_density * int(s) ** 2}
         key = torch.where(torch.isin(groups, torch.tensor(sorted(dense), dtype=groups.dtype)), groups, -1)
         order = torch.argsort(key, stable=True)
         inverse = torch.empty_like(order)
@@ -80,12 +82,15 @@ class BlockAdjacency:
 
     def product(self, h: Tensor, transpose: bool = False) -> Tensor:
         """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``."""
+        rest = (self.rest_t if transpose else self.rest) @ h
+        if not self.blocks:
+            return rest
         sorted_h = h[self.order]
         first = self.starts[0] if self.starts else len(h)
         parts = [sorted_h.new_zeros(first, h.shape[1])]
         for start, block in zip(self.starts, self.blocks):
             parts.append((block.T if transpose else block) @ sorted_h[start:start + len(block)])
-        return torch.cat(parts)[self.inverse] + (self.rest_t if transpose else self.rest) @ h
+        return torch.cat(parts)[self.inverse] + rest
 
     def to_dense(self) -> Tensor:
         return self.product(torch.eye(self.shape[1], dtype=self.rest.dtype))

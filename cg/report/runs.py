@@ -83,10 +83,29 @@ def latest_per(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     return runs.dropna(subset=columns).drop_duplicates(subset=columns, keep="last")
 
 
+# params that label or place a run rather than change what it computes
+LABELS = ("seed", "ablation", "experiment", "sweep.study", "sweep.trial", "train.progress", "train.tsne")
+PLACES = ("paths", "tracking", "extract")
+
+
+def config_key(runs: pd.DataFrame) -> pd.Series:
+    """One string per run of every param that changes the result: ``LABELS``, ``PLACES`` and params that
+    equal the seed in every run (interpolated from it, e.g. ``protocol.split.seed: ${seed}``) left out."""
+    values = runs[[c for c in runs.columns if c.startswith("params.")]].fillna("").astype(str)
+    seed = values.get("params.seed", pd.Series("", index=runs.index))
+    columns = sorted(c for c in values.columns if c[7:] not in LABELS and c[7:].split(".")[0] not in PLACES
+                     and not values[c].eq(seed).all())
+    return values[columns].agg("\x1f".join, axis=1)
+
+
 def per_seed(runs: pd.DataFrame) -> pd.DataFrame:
-    """The newest run of each seed; runs that logged no seed count as one seed."""
+    """The newest run of each seed, among the runs with the newest run's configuration: seeds of different
+    configurations (say one learning rate rerun over three of five seeds) are never mixed. Runs that logged
+    no seed count as one seed."""
     if runs.empty:
         return runs
+    key = config_key(runs)
+    runs = runs[key == key.iloc[-1]]
     seeds = runs["params.seed"].fillna("") if "params.seed" in runs else pd.Series("", index=runs.index)
     return runs[~seeds.duplicated(keep="last")]
 

@@ -8,44 +8,50 @@ from cg.report.page import Inputs, Page, used_runs
 from cg.report.runs import mean_std, per_seed, select
 
 ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
-COLUMNS = [  # (label, method, model): what each column holds
-    ("zero-shot CLIP", "zero_shot", None),
-    ("CLIPGraphs as published (gcn)", "clipgraphs", "gcn"),
-    ("no graph (mlp)", "clipgraphs", "mlp"),
-    ("ours: residual GCN", "clipgraphs", "gcn_residual"),
-    ("ours: propagation", "clipgraphs", "propagation"),
+COLUMNS = [  # (label, method, model, experiment file): what each column holds
+    ("zero-shot CLIP", "zero_shot", None, None),
+    ("CLIPGraphs as published (gcn)", "clipgraphs", "gcn", None),
+    ("no graph (mlp)", "clipgraphs", "mlp", None),
+    ("ours: residual GCN", "clipgraphs", "gcn_residual", None),
+    ("ours: propagation", "clipgraphs", "propagation", "ours_propagation"),
 ]
 TEXT = {"protocol": "unseen", "features": "released_text"}
 
 
-def cell_runs(runs: pd.DataFrame, defaults: dict, arch: str, method: str, model: str | None) -> pd.DataFrame:
-    """The newest run of each seed for one cell; trained cells keep the paper setting in every other axis."""
-    if method == "clipgraphs":
-        return per_seed(select(runs, **{**defaults, **TEXT, "arch": arch, "model": model}))
-    return per_seed(select(runs, method=method, arch=arch, **TEXT))
+def cell_runs(runs: pd.DataFrame, defaults: dict, arch: str, method: str, model: str | None,
+              experiment: str | None = None) -> pd.DataFrame:
+    """The newest run of each seed for one cell; trained cells keep the paper setting in every other axis
+    (an experiment file's cell: its runs, which may change that setting, e.g. the learning rate)."""
+    if method != "clipgraphs":
+        return per_seed(select(runs, method=method, arch=arch, **TEXT))
+    if experiment is not None:
+        return per_seed(select(runs, method=method, arch=arch, model=model, experiment=experiment, **TEXT))
+    return per_seed(select(runs, **{**defaults, **TEXT, "arch": arch, "model": model}))
 
 
-def command(arch: str, method: str, model: str | None) -> str:
+def command(arch: str, method: str, model: str | None, experiment: str | None = None) -> str:
+    if experiment is not None:
+        return f"python -m cg.run +experiment={experiment} arch={arch}"
     if method == "clipgraphs":
         return f"python -m cg.run arch={arch} model={model}"
     return f"python -m cg.run method={method} arch={arch}"
 
 
 def missing_of(cells: dict) -> list[str]:
-    return [f"{name} / {label}: no finished run in the paper setting; `{command(arch, method, model)}` "
+    return [f"{name} / {label}: no finished run in the paper setting; `{command(arch, method, model, experiment)}` "
             "(add `seed=` values for more seeds)."
-            for name, arch in ARCHS for label, method, model in COLUMNS if cells[(arch, label)].empty]
+            for name, arch in ARCHS for label, method, model, experiment in COLUMNS if cells[(arch, label)].empty]
 
 
 def build(inputs: Inputs) -> Page:
-    cells = {(arch, label): cell_runs(inputs.runs, inputs.defaults, arch, method, model)
-             for _, arch in ARCHS for label, method, model in COLUMNS}
+    cells = {(arch, label): cell_runs(inputs.runs, inputs.defaults, arch, method, model, experiment)
+             for _, arch in ARCHS for label, method, model, experiment in COLUMNS}
     used = used_runs(list(cells.values()))
     parts = ["Housekeep's object split (110 train / 27 val / 132 test objects), one node per object from the "
              "released CLIP text embeddings, rooms from room-name embeddings. Mean ± std over seeds of the "
              "test metric; model selection (early stopping) uses val mAP only.\n"]
     for metric, title in (("test_mAP", "Test mAP"), ("test_hit1", "Test Hit@1"), ("best_val_mAP", "Val mAP (selection)")):
-        rows = [{"backbone": label, **{col: fmt_mean_std(mean_std(cells[(arch, col)], metric)) for col, _, _ in COLUMNS}}
+        rows = [{"backbone": label, **{col: fmt_mean_std(mean_std(cells[(arch, col)], metric)) for col, *_ in COLUMNS}}
                 for label, arch in ARCHS]
         parts += [f"## {title}\n", table(rows)]
     parts.append(verdict(cells))
@@ -78,7 +84,7 @@ def verdict(cells: dict) -> str:
             lines.append(f"- {label}: not run yet.")
             continue
         said = []
-        for column, _, _ in COLUMNS[1:]:
+        for column, *_ in COLUMNS[1:]:
             stats = mean_std(cells[(arch, column)], "test_mAP")
             if stats is not None:
                 word = "beats" if stats[0] > zero[0] else "does not beat"

@@ -1,5 +1,5 @@
 # @package _global_
-# Ablation: every loss x edges x sampling x model combination (5 x 6 x 3 x 6 = 540 jobs; hours on a laptop).
+# Ablation: every loss x edges x sampling x model combination (5 x 6 x 3 x 6 = 540 jobs).
 #   python -m cg.run -m +ablation=full hydra/launcher=parallel   (or a SLURM launcher, see the README)
 hydra:
   sweeper:
@@ -8,3 +8,5 @@ hydra:
       edges: paper,binary,no_same_room,no_wrong_room,uniform_same_room,abs_wrong_room
       sampling: room_anchor,object_anchor,hard_negative
       model: gcn,gat,sage,mlp,gcn_residual,propagation
+train:
+  tsne: false  # 540 t-SNE figures would cost more than a minute of the grid and nobody looks at them all

@@ -28,7 +28,7 @@ def _clique_graph(seed: int = 0):
 
 def test_blocks_and_rest_rebuild_the_matrix() -> None:
     adj, groups = _clique_graph()
-    blocks = BlockAdjacency.from_csr(adj, groups)
+    blocks = BlockAdjacency.from_csr(adj, groups, min_size=1)
     assert len(blocks.blocks) == 3 and sorted(len(b) for b in blocks.blocks) == [3, 3, 4]
     assert torch.allclose(blocks.to_dense(), adj.to_dense(), atol=1e-7)
     # the rest holds only cross-group entries, none of them zero
@@ -39,7 +39,7 @@ def test_blocks_and_rest_rebuild_the_matrix() -> None:
 
 def test_product_and_gradient_match_the_csr() -> None:
     adj, groups = _clique_graph(seed=1)
-    blocks = BlockAdjacency.from_csr(adj, groups)
+    blocks = BlockAdjacency.from_csr(adj, groups, min_size=1)
     h = torch.randn(adj.shape[0], 5, dtype=torch.float32, requires_grad=True)
     upstream = torch.randn(adj.shape[0], 5)
     (blocks @ h).backward(upstream)
@@ -50,15 +50,19 @@ def test_product_and_gradient_match_the_csr() -> None:
 def test_gradcheck_double() -> None:
     adj, groups = _clique_graph(seed=2)
     adj = adj.to_sparse_coo().double().to_sparse_csr()
-    blocks = BlockAdjacency.from_csr(adj, groups)
+    blocks = BlockAdjacency.from_csr(adj, groups, min_size=1)
     h = torch.randn(adj.shape[0], 3, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda t: blocks @ t, (h,))
 
 
-def test_sparse_groups_stay_in_the_rest() -> None:
+@pytest.mark.parametrize("options", [{"min_density": 1.01, "min_size": 1}, {"min_size": 5}])
+def test_sparse_or_small_groups_stay_in_the_rest(options) -> None:
     adj, groups = _clique_graph()
-    blocks = BlockAdjacency.from_csr(adj, groups, min_density=1.01)  # no block is dense enough
+    blocks = BlockAdjacency.from_csr(adj, groups, **options)  # no block dense enough / large enough
     assert blocks.blocks == () and torch.allclose(blocks.to_dense(), adj.to_dense(), atol=1e-7)
+    h = torch.randn(adj.shape[0], 4, requires_grad=True)
+    (blocks @ h).sum().backward()
+    assert torch.allclose(h.grad, adj.to_dense().T @ torch.ones(adj.shape[0], 4), atol=1e-6)
 
 
 def test_rejects_groups_of_the_wrong_length() -> None:
