@@ -11,7 +11,7 @@ import yaml
 from cg.report import ablations, baselines, comparison, images, index, significance, sweeps, unseen
 from cg.report.defaults import paper_defaults
 from cg.report.page import Inputs, Page, render
-from cg.report.runs import load_runs, parent_commands, split_sweeps
+from cg.report.runs import ParentRun, load_runs, parent_runs, split_sweeps
 
 BUILDERS = (baselines.build, images.build, comparison.build, unseen.build, ablations.build, sweeps.build,
             significance.build)
@@ -21,10 +21,10 @@ def inputs(tracking_uri: str, experiment: str) -> Inputs:
     runs = load_runs(tracking_uri, experiment)
     plain, trials = split_sweeps(runs)
     paper = yaml.safe_load(resources.files("cg.report").joinpath("paper.yaml").read_text())
-    return Inputs(plain, trials, parent_commands(runs), paper, paper_defaults())
+    return Inputs(plain, trials, parent_runs(runs), paper, paper_defaults())
 
 
-def write(out: Path, pages: list[Page], parents: dict[str, str]) -> None:
+def write(out: Path, pages: list[Page], parents: dict[str, ParentRun]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     figures = {name: data for page in pages for name, data in page.figures.items()}
     for stale in sorted(out.glob("sweep_*.png")):  # a figure of a study no longer in the store would mislead

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from cg.report import grids
 from cg.report.defaults import ablation_grids, options
 from cg.report.markdown import fmt_mean_std, signed, table
 from cg.report.page import Inputs, Page, used_runs
@@ -94,5 +95,8 @@ def build(inputs: Inputs) -> Page:
         sections.append(text)
         used += runs
         missing += absent
+    full, full_runs = grids.full_grid_section(inputs)
+    sections += [s for s in (full, grids.walltime_section(inputs)) if s]
+    used.append(full_runs)
     return Page("ablations.md", "Ablations: one axis at a time", "one table per ablation axis (loss, edges, sampling, model, K, T)",
                 used_runs(used), sections, missing)

@@ -55,3 +55,12 @@ def ablation_grids(conf: Path = CONF) -> dict[str, tuple[str, list[str]]]:
         if "(" not in str(spec):  # range(...), choice(...) and interval(...) are not plain lists
             grids[key.lstrip("+~")] = (path.stem, [v.strip() for v in str(spec).split(",")])
     return grids
+
+
+def grid_axes(name: str, conf: Path = CONF) -> list[str]:
+    """The keys that ``conf/ablation/<name>.yaml`` sweeps, in its order (empty if there is no such preset)."""
+    path = conf / "ablation" / f"{name}.yaml"
+    if not path.exists():
+        return []
+    params = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweeper", {}).get("params") or {}
+    return [key.lstrip("+~") for key in params]

@@ -5,7 +5,7 @@ from collections import Counter
 
 import pandas as pd
 
-from cg.report.runs import METRICS, mean_std
+from cg.report.runs import METRICS, ParentRun, mean_std
 
 PAPER_METRICS = (("mAP", "mAP"), ("hit1", "Top-1"), ("hit3", "Top-3"), ("hit5", "Top-5"))  # (metric, the paper's column)
 
@@ -59,21 +59,21 @@ def table(rows: list[dict]) -> str:
     return pd.DataFrame(rows).to_markdown(index=False, disable_numparse=True) + "\n"
 
 
-def commands(runs: pd.DataFrame, parents: dict[str, str]) -> list[str]:
+def commands(runs: pd.DataFrame, parents: dict[str, ParentRun]) -> list[str]:
     """One line per command that made ``runs``; jobs of a multirun or a sweep study show their parent's command."""
     parent = runs["tags.mlflow.parentRunId"] if "tags.mlflow.parentRunId" in runs else pd.Series(None, index=runs.index)
     own = runs["tags.cg.command"] if "tags.cg.command" in runs else pd.Series(None, index=runs.index)
     counts: Counter = Counter()
     for parent_id, own_command in zip(parent, own):
         if isinstance(parent_id, str) and parent_id in parents:
-            counts[(parents[parent_id], "parent")] += 1
+            counts[(parents[parent_id].command, "parent")] += 1
         elif isinstance(own_command, str):
             counts[(own_command, "run")] += 1
     return [f"- `{command}`: parent run, {n} of its runs used here" if kind == "parent"
             else f"- `{command}`: {n} run{'s' if n > 1 else ''}" for (command, kind), n in sorted(counts.items())]
 
 
-def provenance(runs: pd.DataFrame, parents: dict[str, str]) -> str:
+def provenance(runs: pd.DataFrame, parents: dict[str, ParentRun]) -> str:
     """Which runs a page was built from: commands, commits and run dates (never the generation time)."""
     if runs.empty:
         return "_No runs found._\n"

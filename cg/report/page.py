@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from cg.report.markdown import missing_section, provenance
+from cg.report.runs import ParentRun
 
 
 @dataclass(frozen=True)
@@ -14,7 +15,7 @@ class Inputs:
 
     runs: pd.DataFrame  # finished job runs outside any sweep study, oldest first
     trials: pd.DataFrame  # finished sweep-trial runs (param ``sweep.study``)
-    parents: dict[str, str]  # parent run id -> its command (a multirun's full ``-m`` line)
+    parents: dict[str, ParentRun]  # parent run id -> its command (a multirun's full ``-m`` line) and times
     paper: dict  # paper.yaml
     defaults: dict[str, object]  # the paper setting: group choices, loss.temperature, sampling.k
 
@@ -41,7 +42,7 @@ def used_runs(frames: list[pd.DataFrame | pd.Series | None]) -> pd.DataFrame:
     return runs.sort_values(["start_time", "run_id"]).reset_index(drop=True)
 
 
-def render(page: Page, parents: dict[str, str]) -> str:
+def render(page: Page, parents: dict[str, ParentRun]) -> str:
     """The page's Markdown: title, provenance of its runs, its sections, the missing cells."""
     parts = [f"# {page.title}\n", provenance(page.used, parents), *page.sections, missing_section(page.missing)]
     return "\n".join(parts)

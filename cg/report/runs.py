@@ -1,6 +1,8 @@
 """Reading finished job runs (and the multirun parents they nest under) back from MLflow as pandas frames."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mlflow
 import pandas as pd
 from mlflow.exceptions import MlflowException
@@ -26,23 +28,37 @@ def load_runs(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES
     return pd.concat(found).sort_values(["start_time", "run_id"]).reset_index(drop=True)
 
 
-def parent_commands(runs: pd.DataFrame) -> dict[str, str]:
-    """``{parent run id: its cg.command}`` for the parents the jobs nest under (``mlflow.parentRunId``).
+@dataclass(frozen=True)
+class ParentRun:
+    """A multirun's or a sweep study's parent run: its command and when it ran (ms since the epoch)."""
+
+    command: str
+    start_ms: int
+    end_ms: int | None  # None while it runs
+
+    @property
+    def wall_s(self) -> float | None:
+        return None if self.end_ms is None else (self.end_ms - self.start_ms) / 1000
+
+
+def parent_runs(runs: pd.DataFrame) -> dict[str, ParentRun]:
+    """``{parent run id: ParentRun}`` for the parents the jobs nest under (``mlflow.parentRunId``).
 
     Parents are fetched one by one: a multirun or study parent may still be running or carry no ``cg.role``.
     """
     column = "tags.mlflow.parentRunId"
     if runs.empty or column not in runs:
         return {}
-    client, commands = MlflowClient(), {}
+    client, parents = MlflowClient(), {}
     for run_id in sorted(runs[column].dropna().unique()):
         try:
-            command = client.get_run(run_id).data.tags.get("cg.command")
+            run = client.get_run(run_id)
         except MlflowException:  # a parent removed from the store leaves its jobs' own commands
             continue
+        command = run.data.tags.get("cg.command")
         if command:
-            commands[run_id] = command
-    return commands
+            parents[run_id] = ParentRun(command, run.info.start_time, run.info.end_time)
+    return parents
 
 
 def split_sweeps(runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -25,6 +25,9 @@ ZERO_VIT = [0.5, 0.2, 0.25, 0.5, 1.0, 0.1]
 PAPER = {"method": "clipgraphs", "arch": "vit", "features": "released_text", "protocol": "unseen", "inference": "nodes",
          "edges": "paper", "model": "gcn", "loss": "clipgraphs", "sampling": "room_anchor",
          "loss.temperature": "0.1", "sampling.k": "10"}
+GRID = [  # (loss, model, test mAP, val mAP) of a 2 x 2 "+ablation=full" grid, edges=binary throughout
+    ("clipgraphs", "gcn", 0.2, 0.5), ("clipgraphs", "mlp", 0.4, 0.3), ("triplet", "gcn", 0.6, 0.8), ("triplet", "mlp", 0.3, 0.4),
+]
 TRIALS = [  # (trial, T, K, val mAP): trial 1 is rerun below, trial 2 is the best
     ("0", "0.01", "5", 0.40), ("1", "0.03", "20", 0.50), ("2", "0.3", "40", 0.70), ("3", "1.0", "10", 0.60),
     ("4", "0.1", "10", 0.45),
@@ -71,6 +74,11 @@ def fill(client, exp):
         log_run(client, exp, {**PAPER, "loss": "infonce", "seed": str(seed)},
                 {"test_mAP": value, "test_hit1": value / 2, "best_val_mAP": value}, tags={"mlflow.parentRunId": loss})
     log_run(client, exp, {**PAPER, "sampling.k": "32", "seed": "0"}, {"test_mAP": 0.8, "test_hit1": 0.4, "best_val_mAP": 0.7})
+    full = parent(client, exp, "python -m cg.run -m +ablation=full hydra/launcher=parallel")
+    for loss_name, model, test, val in GRID:
+        log_run(client, exp, {**PAPER, "edges": "binary", "loss": loss_name, "model": model, "seed": "0", "ablation": "full"},
+                {"test_mAP": test, "best_val_mAP": val}, tags={"mlflow.parentRunId": full})
+    client.set_terminated(full, "FINISHED", end_time=client.get_run(full).info.start_time + 120_000)
     study = parent(client, exp, "python -m cg.sweep sweeps/tk.yaml", role="sweep")
     client.log_text(study, "params:\n  loss.temperature: {type: float}\n  sampling.k: {type: int}\n", "sweep.yaml")
     for trial, t, k, val in TRIALS + [("1", "0.03", "20", 0.55)]:
@@ -144,6 +152,19 @@ def test_ablation_rows(reports):
     assert "`gat`" in model_line and "`gcn`" not in model_line and "python -m cg.run -m model=" in model_line
     loss_line = next(line for line in missing.splitlines() if line.startswith("- Loss:"))
     assert "`triplet`" in loss_line and "`infonce`" not in loss_line
+
+
+def test_full_grid_means_per_axis_best_by_val_and_wall_time(reports):
+    page = (reports[0] / "ablations.md").read_text()
+    grid = page.split("## The full grid")[1].split("## Wall time")[0]
+    loss = grid.split("### `loss`")[1].split("###")[0]
+    assert cells(loss, "triplet") == ["triplet", "2", "0.450 ± 0.212 (n=2)", "0.600 ± 0.283 (n=2)"]
+    model = grid.split("### `model`")[1].split("Best")[0]
+    assert cells(model, "mlp") == ["mlp", "2", "0.350 ± 0.071 (n=2)", "0.350 ± 0.071 (n=2)"]
+    assert "Best configuration by val mAP: `loss=triplet edges=binary sampling=room_anchor model=gcn`" in grid
+    assert "val mAP 0.800, test mAP 0.600" in grid
+    wall = page.split("## Wall time of the grids")[1]
+    assert cells(wall, "`python -m cg.run -m +ablation=full")[1:] == ["4", "2.0 min", "30.0 s"]
 
 
 def test_provenance_shows_the_multirun_command(reports):
