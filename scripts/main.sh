@@ -14,8 +14,9 @@ python -m cg.run -m +experiment=ours_propagation arch=vit,rn50,convnext seed=0,1
   hydra/launcher=parallel train.progress=false
 # Optuna: 30 trials over T and K (ViT-H text features, val mAP); writes conf/experiment/best_temperature_k.yaml
 python -m cg.sweep sweeps/temperature_k.yaml
-# ablations, one axis at a time at the paper setting, 3 seeds
+# ablations, one axis at a time at the paper setting, 3 seeds; then the full loss x edges x sampling x model grid
 for axis in loss edges sampling model k temperature; do
   python -m cg.run -m +ablation="$axis" seed=0,1,2 hydra/launcher=parallel train.progress=false
 done
+python -m cg.run -m +ablation=full hydra/launcher=parallel train.progress=false
 python -m cg.report --out reports

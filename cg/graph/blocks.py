@@ -21,14 +21,15 @@ from cg.graph.adjacency import csr_transpose, int32_csr
 class BlockAdjacency:
     """``A = P^T blockdiag(B_1..B_G) P + R``: ``P`` sorts the nodes by group, ``R`` is a CSR rest.
 
-    ``order (N,)`` node ids sorted by group (ungrouped first); ``inverse`` its inverse permutation;
+    ``order (N,)`` node ids sorted by group (ungrouped first), ``inverse`` its inverse permutation: both
+    ``None`` when the nodes are in that order already (``cg.graph.build.clique_order`` puts them so);
     ``starts`` where each block begins in sorted order (block ``g`` spans ``starts[g]:starts[g] + len(B_g)``,
     rows before ``starts[0]`` have no block); ``rest`` / ``rest_t`` the CSR of ``R`` and of ``R^T``.
     ``adj @ h`` for ``h (N, C)`` gives ``(N, C)`` with a gradient for ``h``.
     """
 
-    order: Tensor
-    inverse: Tensor
+    order: Tensor | None
+    inverse: Tensor | None
     starts: tuple[int, ...]
     blocks: tuple[Tensor, ...]
     rest: Tensor
@@ -75,6 +76,8 @@ class BlockAdjacency:
         rest = torch.sparse_coo_tensor(torch.stack([row[keep], col[keep]]), value[keep], (n, n),
                                        check_invariants=False)  # indices come from a valid matrix
         rest = int32_csr(rest.coalesce())
+        if torch.equal(order, torch.arange(n)):  # the gathers would copy h twice per product for nothing
+            order = inverse = None
         return cls(order, inverse, tuple(starts), tuple(blocks), rest, csr_transpose(rest))
 
     def __matmul__(self, h: Tensor) -> Tensor:
@@ -85,12 +88,13 @@ class BlockAdjacency:
         rest = (self.rest_t if transpose else self.rest) @ h
         if not self.blocks:
             return rest
-        sorted_h = h[self.order]
+        sorted_h = h if self.order is None else h[self.order]
         first = self.starts[0] if self.starts else len(h)
         parts = [sorted_h.new_zeros(first, h.shape[1])]
         for start, block in zip(self.starts, self.blocks):
             parts.append((block.T if transpose else block) @ sorted_h[start:start + len(block)])
-        return torch.cat(parts)[self.inverse] + rest
+        out = torch.cat(parts)
+        return (out if self.inverse is None else out[self.inverse]) + rest
 
     def to_dense(self) -> Tensor:
         return self.product(torch.eye(self.shape[1], dtype=self.rest.dtype))

@@ -44,6 +44,12 @@ def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, gro
     return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj, adj_x=adj @ x)
 
 
+def clique_order(node_room: torch.Tensor) -> torch.Tensor:
+    """``(n,)`` a stable order of the nodes by true room: built in it, a graph's same-room cliques are
+    contiguous blocks of the adjacency, multiplied without gathering (see ``cg.graph.blocks``)."""
+    return torch.argsort(node_room, stable=True)
+
+
 def isolated(x: torch.Tensor) -> Data:
     """Nodes with self edges only: how queries pass through the network at inference."""
     return to_data(x, self_edges_only(x.shape[0]))

@@ -13,7 +13,7 @@ from cg import data
 from cg.evaluate.results import Evaluation, evaluate
 from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
-from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph
+from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph, clique_order
 from cg.graph.soft_scores import agreement_with, best_room
 from cg.model.checkpoint import load_released
 from cg.train.artifacts import log_training_artifacts
@@ -68,7 +68,7 @@ def run_zero_shot(cfg: DictConfig, tracker) -> Evaluation:
 
 def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator) -> KnowledgeGraph:
     pos, neg = annotation_scores(s.features.objects, cfg.edges.min_agreement)
-    train = s.split.train
+    train = s.split.train[clique_order(s.object_room[s.features.node_object[s.split.train]])]
     return build_graph(s.features.x[train], s.features.node_object[train], s.object_room, s.features.rooms,
                        pos, neg, cfg.edges, generator)
 

@@ -69,3 +69,13 @@ def test_rejects_groups_of_the_wrong_length() -> None:
     adj, groups = _clique_graph()
     with pytest.raises(ValueError, match=r"groups must have shape \(11,\)"):
         BlockAdjacency.from_csr(adj, groups[:-1])
+
+
+def test_nodes_already_in_clique_order_need_no_gather() -> None:
+    adj, groups = _clique_graph(seed=3)
+    order = torch.argsort(groups, stable=True)  # renumber the nodes so each clique is contiguous
+    dense = adj.to_dense()[order][:, order]
+    blocks = BlockAdjacency.from_csr(dense.to_sparse_csr(), groups[order], min_size=1)
+    assert blocks.order is None and blocks.inverse is None and len(blocks.blocks) == 3
+    h = torch.randn(len(groups), 4)
+    assert torch.allclose(blocks @ h, dense @ h, atol=1e-6)
