@@ -8,7 +8,7 @@ forward, room-anchor sampling, the paper's loss, backward, Adam) with four ways 
 
   harness  what ``cg.run`` uses: the normalised adjacency once per graph, its same-room cliques as
            dense blocks (``cg.graph.blocks``), conv1's ``adj @ x`` once, ``cg.model.layers.Dropout``
-  csr      the same with the whole adjacency as one CSR matrix
+  csr      the same without dense blocks: the whole adjacency as one CSR matrix (transpose kept)
   dense    the adjacency as a dense (N, N) matrix in every layer, ``nn.Dropout``
   pyg      ``GCNConv(normalize=True, add_self_loops=False)`` on the edge list, ``nn.Dropout``: PyG's
            default path, normalising and scattering over every edge in every forward

@@ -40,8 +40,10 @@ class BlockAdjacency:
         return self.rest.shape
 
     @classmethod
-    def from_csr(cls, adj: Tensor, groups: Tensor, min_density: float = 0.25, min_size: int = 64) -> BlockAdjacency:
-        """Split the ``(N, N)`` CSR ``adj`` by ``groups (N,)`` (a group id per node, ``-1`` for none).
+    def from_csr(cls, adj: Tensor, groups: Tensor | None = None, min_density: float = 0.25,
+                 min_size: int = 64) -> BlockAdjacency:
+        """Split the ``(N, N)`` CSR ``adj`` by ``groups (N,)`` (a group id per node, ``-1`` for none;
+        ``None``: no groups).
 
         A group's block is kept dense when it has at least ``min_size`` nodes (below that, a product per
         block costs more in calls than it saves) and at least ``min_density`` of its entries are non-zero
@@ -50,6 +52,7 @@ class BlockAdjacency:
         dense block this is the CSR with its transpose kept, and a product is one sparse product.
         """
         n = adj.shape[0]
+        groups = torch.full((n,), -1) if groups is None else groups
         if groups.shape != (n,):
             raise ValueError(f"groups must have shape ({n},), got {tuple(groups.shape)}")
         coo = adj.to_sparse_coo().coalesce()
@@ -89,8 +92,7 @@ class BlockAdjacency:
         if not self.blocks:
             return rest
         sorted_h = h if self.order is None else h[self.order]
-        first = self.starts[0] if self.starts else len(h)
-        parts = [sorted_h.new_zeros(first, h.shape[1])]
+        parts = [sorted_h.new_zeros(self.starts[0], h.shape[1])]  # ungrouped rows: no block
         for start, block in zip(self.starts, self.blocks):
             parts.append((block.T if transpose else block) @ sorted_h[start:start + len(block)])
         out = torch.cat(parts)

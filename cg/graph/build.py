@@ -34,13 +34,12 @@ def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, gro
     """A ``Data`` with the edge list and, computed once here, the GCN-normalised adjacency ``adj`` and
     ``adj_x = adj @ x`` (a GCN's first propagation of the constant features).
 
-    ``groups (n,)``: a clique id per node (``-1``: none); given, ``adj`` is a :class:`BlockAdjacency`
-    whose cliques are dense blocks, else a CSR tensor."""
+    ``adj`` is a :class:`BlockAdjacency`; ``groups (n,)``, a clique id per node (``-1``: none), makes the
+    cliques dense blocks of it."""
     validate_weights(table)
     edge_index = torch.stack([table.src, table.dst])
     adj = gcn_normalized_adjacency(edge_index, table.weight, x.shape[0], add_self_loops=add_self_loops)
-    if groups is not None:
-        adj = BlockAdjacency.from_csr(adj, groups)
+    adj = BlockAdjacency.from_csr(adj, groups)
     return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj, adj_x=adj @ x)
 
 

@@ -48,7 +48,7 @@ def ablation_grids(conf: Path = CONF) -> dict[str, tuple[str, list[str]]]:
     """
     grids = {}
     for path in sorted((conf / "ablation").glob("*.yaml")):
-        params = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweeper", {}).get("params") or {}
+        params = sweeper_params(path)
         if len(params) != 1:
             continue
         (key, spec), = params.items()
@@ -60,7 +60,9 @@ def ablation_grids(conf: Path = CONF) -> dict[str, tuple[str, list[str]]]:
 def grid_axes(name: str, conf: Path = CONF) -> list[str]:
     """The keys that ``conf/ablation/<name>.yaml`` sweeps, in its order (empty if there is no such preset)."""
     path = conf / "ablation" / f"{name}.yaml"
-    if not path.exists():
-        return []
-    params = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweeper", {}).get("params") or {}
-    return [key.lstrip("+~") for key in params]
+    return [key.lstrip("+~") for key in sweeper_params(path)] if path.exists() else []
+
+
+def sweeper_params(path: Path) -> dict:
+    """The ``hydra.sweeper.params`` mapping of a preset file (empty when it sets none)."""
+    return ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweeper", {}).get("params") or {}

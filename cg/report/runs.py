@@ -35,6 +35,7 @@ class ParentRun:
     command: str
     start_ms: int
     end_ms: int | None  # None while it runs
+    metrics: dict[str, float]  # what it logged, e.g. a study's trial counts per state
 
     @property
     def wall_s(self) -> float | None:
@@ -57,7 +58,7 @@ def parent_runs(runs: pd.DataFrame) -> dict[str, ParentRun]:
             continue
         command = run.data.tags.get("cg.command")
         if command:
-            parents[run_id] = ParentRun(command, run.info.start_time, run.info.end_time)
+            parents[run_id] = ParentRun(command, run.info.start_time, run.info.end_time, run.data.metrics)
     return parents
 
 

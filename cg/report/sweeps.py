@@ -7,12 +7,11 @@ import mlflow
 import pandas as pd
 import yaml
 from mlflow.exceptions import MlflowException
-from mlflow.tracking import MlflowClient
 
 from cg.report.markdown import fmt, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import sweep_png
-from cg.report.runs import STUDY, latest_per
+from cg.report.runs import STUDY, ParentRun, latest_per
 
 AXES = {"T": "params.loss.temperature", "K": "params.sampling.k"}
 
@@ -40,14 +39,11 @@ def search_space(runs: pd.DataFrame) -> list[str]:
     return []
 
 
-def state_counts(runs: pd.DataFrame) -> str:
+def state_counts(runs: pd.DataFrame, parents: dict[str, ParentRun]) -> str:
     """``complete / pruned / failed`` trial counts the study's parent run recorded, or ``-``."""
     column = "tags.mlflow.parentRunId"
     for parent in sorted(runs[column].dropna().unique()) if column in runs else []:
-        try:
-            metrics = MlflowClient().get_run(parent).data.metrics
-        except MlflowException:
-            continue
+        metrics = parents[parent].metrics if parent in parents else {}
         if "n_complete" in metrics:
             return " / ".join(str(int(metrics.get(f"n_{s}", 0))) for s in ("complete", "pruned", "fail"))
     return "-"
@@ -86,9 +82,9 @@ def points_of(runs: pd.DataFrame, best: pd.Series | None) -> pd.DataFrame:
     return frame
 
 
-def study_row(study: str, runs: pd.DataFrame, best: pd.Series | None) -> dict:
+def study_row(study: str, runs: pd.DataFrame, best: pd.Series | None, parents: dict[str, ParentRun]) -> dict:
     params = "-" if best is None else ", ".join(f"`{c.removeprefix('params.')}={value(best[c])}`" for c in swept(runs))
-    return {"study": study, "finished trials": str(len(runs)), "complete / pruned / failed": state_counts(runs),
+    return {"study": study, "finished trials": str(len(runs)), "complete / pruned / failed": state_counts(runs, parents),
             "best val mAP": fmt(None if best is None else best["metrics.best_val_mAP"]),
             "best trial": "-" if best is None else str(best["params.sweep.trial"]),
             "its test mAP": fmt(None if best is None else best.get("metrics.test_mAP")),
@@ -103,7 +99,7 @@ def build(inputs: Inputs) -> Page:
         runs = trials_of(trials, study)
         used.append(runs)
         best = best_of(runs)
-        rows.append(study_row(study, runs, best))
+        rows.append(study_row(study, runs, best, inputs.parents))
         figures[figure_name(study)] = sweep_png(points_of(runs, best), f"{study}: val mAP per trial")
         sections.append(f"## {study}\n\n![val mAP against T and K, {study}]({figure_name(study)})\n")
         if best is None:

@@ -152,16 +152,16 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
         if hydra_dir is not None and hydra_dir.is_dir():
             tracker.log_dir(hydra_dir, "hydra")
         yield tracker
+        status = "FINISHED"
     except RunStopped:
-        tracker.flush()
-        client.set_terminated(run.info.run_id, "KILLED")
+        status = "KILLED"
         raise
     except BaseException:
-        tracker.flush()
-        client.set_terminated(run.info.run_id, "FAILED")
+        status = "FAILED"
         raise
-    tracker.flush()
-    client.set_terminated(run.info.run_id, "FINISHED")
+    finally:
+        tracker.flush()  # metrics still batched are written whatever the outcome
+        client.set_terminated(run.info.run_id, status)
 
 
 def _relevant(cfg: DictConfig, group: str) -> bool:
