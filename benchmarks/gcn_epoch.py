@@ -7,13 +7,16 @@ forward, room-anchor sampling, the paper's loss, backward, Adam) with four ways 
 ``model=gcn`` network, all from the same initial weights:
 
   harness  what ``cg.run`` uses: the normalised adjacency once per graph, its same-room cliques as
-           dense blocks (``cg.graph.blocks``), conv1's ``adj @ x`` once, ``cg.model.layers.Dropout``
+           dense blocks (``cg.graph.blocks``), conv1's ``adj @ x`` once, the layers' products on
+           oneDNN (``cg.model.gemm``), ``cg.model.layers.Dropout``
   csr      the same without dense blocks: the whole adjacency as one CSR matrix (transpose kept)
   dense    the adjacency as a dense (N, N) matrix in every layer, ``nn.Dropout``
   pyg      ``GCNConv(normalize=True, add_self_loops=False)`` on the edge list, ``nn.Dropout``: PyG's
            default path, normalising and scattering over every edge in every forward
 
-It prints s/epoch per variant, the ratios and the max |output - pyg| (eval mode, same weights).
+All four share the rest of the step (sampler, loss, fused Adam). It prints per variant the mean
+s/epoch (the target's measure), the median and the min, the ratios of means, and the max
+|output - pyg| (eval mode, same weights).
 
     python benchmarks/gcn_epoch.py            # paper scale, ~1 minute
     python benchmarks/gcn_epoch.py --smoke    # tiny graph, seconds
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import statistics
 import time
 from collections.abc import Sequence
 
@@ -35,7 +39,7 @@ from cg.graph.build import KnowledgeGraph, build_graph, clique_order, to_data
 from cg.graph.edges import EdgeTable
 from cg.model.encoders import GCNEncoder
 from cg.sweep.compose import compose_full, task_config
-from cg.train.loop import train_step
+from cg.train.loop import adam, loss_function, train_step
 
 MAX_OUTPUT_DIFF = 1e-4
 TARGET_S, TARGET_SPEEDUP = 0.05, 50.0  # issue 3's goal on the 2-core CPU
@@ -99,19 +103,24 @@ def _with_data(graph: KnowledgeGraph, data: Data) -> KnowledgeGraph:
 
 
 def time_epochs(model: nn.Module, graph: KnowledgeGraph, cfg, epochs: int) -> dict[str, float]:
-    """Mean and min seconds of ``epochs`` harness training steps, after one warm-up step."""
+    """Mean, median and min seconds of ``epochs`` harness training steps, after one warm-up step.
+
+    Each variant runs alone, as a training run would: taking turns step by step, the dense variant's
+    64 MB matrix would evict the others' working sets from the CPU cache between their steps.
+    """
     generator = torch.Generator().manual_seed(cfg.seed)
     torch.manual_seed(cfg.seed)
     sampler = instantiate(cfg.sampling)(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room,
                                         graph.pos_weight)
-    loss_fn = instantiate(cfg.loss.fn)
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
+    loss_fn = loss_function(cfg.loss)
+    optimizer = adam(model, cfg.train)
     seconds = []
     for _ in range(epochs + 1):
         start = time.perf_counter()
         train_step(model, graph, sampler, loss_fn, optimizer, generator)
         seconds.append(time.perf_counter() - start)
-    return {"epoch_s": sum(seconds[1:]) / epochs, "min_s": min(seconds[1:])}
+    timed = seconds[1:]
+    return {"epoch_s": statistics.mean(timed), "median_s": statistics.median(timed), "min_s": min(timed)}
 
 
 def output_diffs(runs: dict[str, tuple[nn.Module, KnowledgeGraph]], states: dict[str, dict]) -> dict[str, float]:
@@ -141,14 +150,28 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
+def gemm_gflops(n: int, dim: int, out: int = 256, repeats: int = 10) -> float:
+    """The machine's float32 rate for conv1's product, ``(n, dim) @ (dim, out)`` on ``torch.mm``, median of
+    ``repeats``: a shared VM's speed wanders between runs, and this shows how fast it was during this one."""
+    generator = torch.Generator().manual_seed(0)
+    a, b = torch.randn(n, dim, generator=generator), torch.randn(dim, out, generator=generator)
+    seconds = []
+    for _ in range(repeats + 1):
+        start = time.perf_counter()
+        a @ b
+        seconds.append(time.perf_counter() - start)
+    return 2 * n * dim * out / statistics.median(seconds[1:]) / 1e9
+
+
 def print_report(graph: KnowledgeGraph, dim: int, timings: dict[str, dict], diffs: dict[str, float]) -> None:
     counts = ", ".join(f"{k.removeprefix('edges_')} {v:,}" for k, v in graph.counts.items() if k.startswith("edges_"))
-    print(f"graph: {graph.data.num_nodes:,} nodes, edges {counts}; dim {dim}; torch threads {torch.get_num_threads()}")
+    print(f"graph: {graph.data.num_nodes:,} nodes, edges {counts}; dim {dim}; torch threads {torch.get_num_threads()}; "
+          f"machine: conv1-shaped float32 torch.mm at {gemm_gflops(graph.data.num_nodes, dim):.0f} GFLOP/s")
     base = timings["harness"]["epoch_s"]
-    print(f"{'variant':<8} {'s/epoch':>8} {'min':>8} {'/harness':>9} {'|out-pyg|':>9}")
+    print(f"{'variant':<8} {'s/epoch':>8} {'median':>8} {'min':>8} {'/harness':>9} {'|out-pyg|':>9}")
     for name, t in timings.items():
         diff = f"{diffs[name]:.1e}" if name in diffs else "-"
-        print(f"{name:<8} {t['epoch_s']:>8.4f} {t['min_s']:>8.4f} {t['epoch_s'] / base:>9.1f} {diff:>9}")
+        print(f"{name:<8} {t['epoch_s']:>8.4f} {t['median_s']:>8.4f} {t['min_s']:>8.4f} {t['epoch_s'] / base:>9.1f} {diff:>9}")
     speedup, worst = timings["pyg"]["epoch_s"] / base, max(diffs.values())
     print(f"harness {base:.4f} s/epoch (target <= {TARGET_S}: {'met' if base <= TARGET_S else 'NOT met'}); "
           f"pyg/harness {speedup:.1f}x (target >= {TARGET_SPEEDUP:.0f}x: {'met' if speedup >= TARGET_SPEEDUP else 'NOT met'}); "

@@ -1,13 +1,16 @@
 """Every option of every config group composes, and the objects it names can be built."""
+import functools
 from pathlib import Path
 
 import pytest
+import torch
 from hydra.errors import ConfigCompositionException
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from cg.config import validate
 from cg.graph.build import edge_spec
+from cg.train.loop import loss_function
 from tests.conftest import CONF, compose_config
 
 GROUPS = ["method", "encoder", "arch", "features", "protocol", "edges", "model", "loss", "sampling", "inference"]
@@ -22,11 +25,21 @@ def test_every_option_composes(group, option, tmp_path):
     if group == "model":
         instantiate(cfg.model.net)
     if group == "loss":
-        assert callable(instantiate(cfg.loss.fn))
+        _check_loss_function(cfg.loss)
     if group == "edges":
         edge_spec(cfg.edges)
     if group == "encoder":
         assert callable(instantiate(cfg.encoder.source))
+
+
+def _check_loss_function(cfg):
+    """``loss_function`` is a plain partial of the config's function, equal to Hydra's own partial."""
+    plain, hydras = loss_function(cfg), instantiate(cfg.fn)
+    assert type(plain) is functools.partial and plain.func is hydras.func
+    generator = torch.Generator().manual_seed(0)
+    anchor, positive = torch.randn(2, 4, 8, generator=generator)
+    negatives, weight = torch.randn(4, 3, 8, generator=generator), torch.rand(4, generator=generator)
+    assert torch.equal(plain(anchor, positive, negatives, weight), hydras(anchor, positive, negatives, weight))
 
 
 def test_a_bad_option_is_hydras_error(tmp_path):

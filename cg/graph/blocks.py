@@ -19,13 +19,13 @@ from cg.graph.adjacency import csr_transpose, int32_csr
 
 @dataclass(frozen=True)
 class BlockAdjacency:
-    """``A = P^T blockdiag(B_1..B_G) P + R``: ``P`` sorts the nodes by group, ``R`` is a CSR rest.
+    """``A = P^T blockdiag(B_1..B_G) P + R``: ``P`` orders the nodes so each group is contiguous, ``R`` a CSR rest.
 
-    ``order (N,)`` node ids sorted by group (ungrouped first), ``inverse`` its inverse permutation: both
-    ``None`` when the nodes are in that order already (``cg.graph.build.clique_order`` puts them so);
-    ``starts`` where each block begins in sorted order (block ``g`` spans ``starts[g]:starts[g] + len(B_g)``,
-    rows before ``starts[0]`` have no block); ``rest`` / ``rest_t`` the CSR of ``R`` and of ``R^T``.
-    ``adj @ h`` for ``h (N, C)`` gives ``(N, C)`` with a gradient for ``h``.
+    ``order (N,)`` node ids in that order and ``inverse`` its inverse permutation: both ``None`` when
+    every group is contiguous in node order already (``cg.graph.build.clique_order`` builds graphs so),
+    and a product then needs no gathers; ``starts`` where each block begins in that order (block ``g``
+    spans ``starts[g]:starts[g] + len(B_g)``; rows in no block get only ``R``); ``rest`` / ``rest_t``
+    the CSR of ``R`` and of ``R^T``. ``adj @ h`` for ``h (N, C)`` gives ``(N, C)`` with a gradient for ``h``.
     """
 
     order: Tensor | None
@@ -60,27 +60,24 @@ class BlockAdjacency:
         same = (groups[row] == groups[col]) & (groups[row] >= 0)
         ids, sizes = torch.unique(groups[groups >= 0], return_counts=True)
         inner = torch.bincount(groups[row[same]], minlength=int(groups.max()) + 1 if n else 0)
-        dense = {int(g) for g, s in zip(ids, sizes) if s >= min_size and inner[g] >= min_density * int(s) ** 2}
-        key = torch.where(torch.isin(groups, torch.tensor(sorted(dense), dtype=groups.dtype)), groups, -1)
-        order = torch.argsort(key, stable=True)
-        inverse = torch.empty_like(order)
-        inverse[order] = torch.arange(n)
+        dense = sorted(int(g) for g, s in zip(ids, sizes) if s >= min_size and inner[g] >= min_density * int(s) ** 2)
+        key = torch.where(torch.isin(groups, torch.tensor(dense, dtype=groups.dtype)), groups, -1)
+        order, position = _contiguous_order(key, dense)
         in_block = same & (key[row] >= 0)
         starts, blocks = [], []
-        for g in sorted(dense):
-            members = (key[order] == g).nonzero().flatten()
-            start, size = int(members[0]), len(members)
+        for g in dense:
+            members = position[key == g]
+            start, size = int(members.min()), len(members)
             pick = in_block & (key[row] == g)
             block = value.new_zeros(size, size)
-            block[inverse[row[pick]] - start, inverse[col[pick]] - start] = value[pick]
+            block[position[row[pick]] - start, position[col[pick]] - start] = value[pick]
             starts.append(start)
             blocks.append(block)
         keep = ~in_block & (value != 0)  # e.g. clamped type-5 edges: nothing to multiply
         rest = torch.sparse_coo_tensor(torch.stack([row[keep], col[keep]]), value[keep], (n, n),
                                        check_invariants=False)  # indices come from a valid matrix
         rest = int32_csr(rest.coalesce())
-        if torch.equal(order, torch.arange(n)):  # the gathers would copy h twice per product for nothing
-            order = inverse = None
+        inverse = None if order is None else position
         return cls(order, inverse, tuple(starts), tuple(blocks), rest, csr_transpose(rest))
 
     def __matmul__(self, h: Tensor) -> Tensor:
@@ -88,15 +85,15 @@ class BlockAdjacency:
 
     def product(self, h: Tensor, transpose: bool = False) -> Tensor:
         """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``."""
-        rest = (self.rest_t if transpose else self.rest) @ h
+        out = (self.rest_t if transpose else self.rest) @ h  # a fresh dense tensor: the blocks add into it
         if not self.blocks:
-            return rest
-        sorted_h = h if self.order is None else h[self.order]
-        parts = [sorted_h.new_zeros(self.starts[0], h.shape[1])]  # ungrouped rows: no block
+            return out
+        # each block's product accumulates in place (addmm_), so no per-block buffers, concatenation or sum
+        sorted_h, acc = (h, out) if self.order is None else (h[self.order], torch.zeros_like(h))
         for start, block in zip(self.starts, self.blocks):
-            parts.append((block.T if transpose else block) @ sorted_h[start:start + len(block)])
-        out = torch.cat(parts)
-        return (out if self.inverse is None else out[self.inverse]) + rest
+            rows = slice(start, start + len(block))
+            acc[rows].addmm_(block.T if transpose else block, sorted_h[rows])
+        return out if self.order is None else acc[self.inverse] + out
 
     def to_dense(self) -> Tensor:
         return self.product(torch.eye(self.shape[1], dtype=self.rest.dtype))
@@ -111,3 +108,17 @@ class _BlockMatmul(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad: Tensor) -> tuple[None, Tensor]:  # type: ignore[override]
         return None, ctx.adj.product(grad, transpose=True)
+
+
+def _contiguous_order(key: Tensor, dense: list[int]) -> tuple[Tensor | None, Tensor]:
+    """``(order, position)``: ``order`` sorts the nodes by ``key`` (``None`` when each dense group's
+    nodes are contiguous already: then gathers would copy every product's input and output for
+    nothing) and ``position (N,)`` is each node's index in the order the blocks use."""
+    n = len(key)
+    if all(int(idx[-1] - idx[0]) + 1 == len(idx) for idx in ((key == g).nonzero().flatten() for g in dense)):
+        return None, torch.arange(n)
+    order = torch.argsort(key, stable=True)
+    position = torch.empty_like(order)
+    position[order] = torch.arange(n)
+    return order, position
+

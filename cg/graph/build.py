@@ -31,8 +31,9 @@ def annotation_scores(objects: list[str], min_agreement: float | None) -> tuple[
 
 
 def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, groups: torch.Tensor | None = None) -> Data:
-    """A ``Data`` with the edge list and, computed once here, the GCN-normalised adjacency ``adj`` and
-    ``adj_x = adj @ x`` (a GCN's first propagation of the constant features).
+    """A ``Data`` with the edge list and, computed once here, the GCN-normalised adjacency ``adj``,
+    ``adj_x = adj @ x`` (a GCN's first propagation of the constant features) and ``adj_x_t``, its
+    transpose laid out row-major (the first layer's weight gradient multiplies by it every step).
 
     ``adj`` is a :class:`BlockAdjacency`; ``groups (n,)``, a clique id per node (``-1``: none), makes the
     cliques dense blocks of it."""
@@ -40,7 +41,9 @@ def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, gro
     edge_index = torch.stack([table.src, table.dst])
     adj = gcn_normalized_adjacency(edge_index, table.weight, x.shape[0], add_self_loops=add_self_loops)
     adj = BlockAdjacency.from_csr(adj, groups)
-    return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj, adj_x=adj @ x)
+    adj_x = adj @ x
+    return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj, adj_x=adj_x,
+                adj_x_t=adj_x.t().contiguous())
 
 
 def clique_order(node_room: torch.Tensor) -> torch.Tensor:

@@ -44,11 +44,15 @@ class _Stack(nn.Module):
     def propagate(self, conv: nn.Module, x: torch.Tensor, data: Data) -> torch.Tensor:
         raise NotImplementedError
 
-    def forward(self, data: Data) -> torch.Tensor:
-        x = data.x
-        for conv in self.convs:
-            x = self.dropout(self.act(self.propagate(conv, x, data)))
-        return data.x + self.head(x) if self.residual else self.head(x)
+    def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
+        """``(n, out)`` embeddings, or with ``rows (S,)`` node ids ``(S, out)``: those rows only, computed
+        by running what follows the last propagation (activation, dropout, head) on them alone."""
+        pick = (lambda t: t) if rows is None else (lambda t: t[rows])
+        x = data.x if self.convs else pick(data.x)
+        for i, conv in enumerate(self.convs, 1):
+            x = self.propagate(conv, x, data)
+            x = self.dropout(self.act(pick(x) if i == len(self.convs) else x))
+        return pick(data.x) + self.head(x) if self.residual else self.head(x)
 
 
 class GCNEncoder(_Stack):
@@ -59,7 +63,7 @@ class GCNEncoder(_Stack):
 
     def propagate(self, conv, x, data):
         if x is data.x:  # adj (x W) = (adj x) W, and adj x of the constant features was computed once
-            return conv(data.adj_x, None)
+            return conv(data.adj_x, None, x_t=data.adj_x_t)
         return conv(x, data.adj)
 
 
@@ -114,8 +118,10 @@ class PropagationEncoder(nn.Module):
         self.hops = hops
         self.mix = nn.Parameter(torch.tensor(float(init_mix)))
 
-    def forward(self, data: Data) -> torch.Tensor:
+    def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
+        """``(n, d)``, or ``(S, d)`` for the node ids ``rows (S,)``."""
         h = data.adj_x
         for _ in range(self.hops - 1):
             h = data.adj @ h
-        return F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)
+        z = F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)
+        return z if rows is None else z[rows]

@@ -5,6 +5,7 @@ import torch
 from torch import Tensor
 
 from cg.graph.adjacency import csr_transpose
+from cg.model.gemm import linear
 
 
 class _CsrMatmul(torch.autograd.Function):
@@ -67,15 +68,18 @@ class PrecomputedGCNConv(torch.nn.Module):
         if self.bias is not None:
             torch.nn.init.zeros_(self.bias)
 
-    def forward(self, x: Tensor, adj: Tensor | None, adj_t: Tensor | None = None) -> Tensor:
+    def forward(self, x: Tensor, adj: Tensor | None, adj_t: Tensor | None = None, x_t: Tensor | None = None) -> Tensor:
         """``x (N, in)``, ``adj (N, N)`` from ``gcn_normalized_adjacency`` -> ``(N, out)``.
 
         ``adj_t``: CSR of ``adj.T`` - ``adj`` itself for a symmetric graph (CLIPGraphs'
         is), ``csr_transpose(adj)`` otherwise; left out, each backward transposes ``adj``.
         ``adj=None``: ``x`` is already propagated (``propagate(adj, features)``, computed
-        once for constant input features), since ``adj (x W^T) = (adj x) W^T``.
+        once for constant input features), since ``adj (x W^T) = (adj x) W^T``; ``x_t``, that constant
+        ``x`` transposed and contiguous, speeds up the weight gradient (see :func:`cg.model.gemm.linear`).
         """
-        h = self.lin(x) if adj is None else propagate(adj, self.lin(x), adj_t)
+        if adj is None:
+            return linear(x, self.lin.weight, self.bias, x_t)
+        h = propagate(adj, linear(x, self.lin.weight), adj_t)
         return h if self.bias is None else h + self.bias
 
     def extra_repr(self) -> str:
@@ -83,14 +87,29 @@ class PrecomputedGCNConv(torch.nn.Module):
 
 
 class Dropout(torch.nn.Dropout):
-    """``nn.Dropout`` with the keep mask drawn by ``torch.rand``: the same inverted dropout (keep with
-    probability ``1 - p``, scale by ``1 / (1 - p)``), ~3x faster on CPU than ``bernoulli_``, which at
-    paper scale took a fifth of a GCN epoch. Shapes: any, unchanged."""
+    """``nn.Dropout`` (inverted: keep with probability ``1 - p``, scale kept values by ``1 / (1 - p)``)
+    whose keep mask costs 16 random bits per element instead of a float draw: one 64-bit draw gives
+    four elements. At paper scale ``bernoulli_`` took a fifth of a GCN epoch and ``rand`` a tenth.
+
+    ``p`` is used rounded to a multiple of ``2**-16`` (0.4 becomes 0.399994), and the scale is the
+    exact ``1 / (1 - p_rounded)``, so the expectation of every element is unchanged.
+    Shapes: any, unchanged.
+    """
 
     def forward(self, x: Tensor) -> Tensor:
         if not self.training or self.p == 0:
             return x
         if self.p == 1:
             return torch.zeros_like(x)
-        keep = torch.rand_like(x).ge_(self.p).mul_(1.0 / (1.0 - self.p))  # in place: one buffer, not three
-        return x * keep
+        return x * keep_mask(x, self.p)
+
+
+def keep_mask(x: Tensor, p: float) -> Tensor:
+    """Inverted-dropout multiplier like ``x``: ``1 / (1 - q)`` with probability ``1 - q``, else 0, where
+    ``q = round(p * 2**16) / 2**16``; drawn from torch's default generator."""
+    n, levels = x.numel(), 1 << 16
+    dropped = round(p * levels)
+    # full-range int64 draws are uniform in every bit, so each int16 view is uniform in [-2**15, 2**15)
+    words = torch.empty((n + 3) // 4, dtype=torch.int64, device=x.device).random_(-(1 << 63), None)
+    bits = words.view(torch.int16)[:n].view(x.shape).to(torch.float32)  # every int16 is exact in float32
+    return bits.ge_(dropped - levels // 2).mul_(levels / (levels - dropped)).to(x.dtype)

@@ -1,7 +1,7 @@
 """Samplers of (anchor, positive, K negatives) node ids; see :mod:`cg.sampling.samplers`."""
 from __future__ import annotations
 
-from cg.sampling.base import Batch, Sampler, random_subset
+from cg.sampling.base import Batch, Sampler, distinct_below, random_subset
 from cg.sampling.samplers import HardNegativeSampler, ObjectAnchorSampler, RoomAnchorSampler
 
 
@@ -11,5 +11,6 @@ __all__ = [
     "ObjectAnchorSampler",
     "RoomAnchorSampler",
     "Sampler",
+    "distinct_below",
     "random_subset",
 ]

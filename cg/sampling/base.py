@@ -23,6 +23,26 @@ class Batch:
     negatives: Tensor
     pos_weight: Tensor
 
+    def gather(self, z: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Rows of ``z (n_nodes, D)``: anchor ``(B, D)``, positive ``(B, D)``, negatives ``(B, K, D)``.
+
+        One gather for all three: its backward scatters into one zero ``(n_nodes, D)`` gradient instead
+        of three that are then summed.
+        """
+        b, k = self.negatives.shape
+        rows = z[self._ids()]
+        return rows[:b], rows[b:2 * b], rows[2 * b:].view(b, k, -1)
+
+    def compact(self) -> tuple[Tensor, Batch]:
+        """``(nodes, batch)``: the distinct node ids ``(S,)`` this batch reads, sorted, and the same batch
+        with ids into ``nodes``, for a network that computes only those rows."""
+        b, k = self.negatives.shape
+        nodes, local = torch.unique(self._ids(), return_inverse=True)
+        return nodes, Batch(local[:b], local[b:2 * b], local[2 * b:].view(b, k), self.pos_weight)
+
+    def _ids(self) -> Tensor:
+        return torch.cat([self.anchor, self.positive, self.negatives.flatten()])
+
 
 def random_subset(allowed: Tensor, k: int, generator: torch.Generator) -> Tensor:
     """Per row, ``k`` distinct allowed columns, uniformly at random without replacement.
@@ -36,6 +56,24 @@ def random_subset(allowed: Tensor, k: int, generator: torch.Generator) -> Tensor
     return keys.topk(k, dim=1).indices
 
 
+def distinct_below(bound: Tensor, k: int, generator: torch.Generator) -> Tensor:
+    """Per row ``b``, ``k`` distinct integers of ``0..bound[b] - 1``, every k-subset equally likely.
+
+    Robert Floyd's algorithm, vectorised over rows: ``k`` rounds of ``B`` draws, whatever the bound
+    (a top-k of ``bound`` random keys per row costs ``B x bound`` draws). Order within a row is not
+    uniform. Args: bound ``(B,)`` long, each ``>= k``. Returns: ``(B, k)`` long.
+    """
+    rows = len(bound)
+    chosen = torch.empty(rows, k, dtype=torch.long)
+    # float64 so that u * (j + 1) never rounds up to j + 1
+    u = torch.rand(rows, k, generator=generator, dtype=torch.float64)
+    for i in range(k):
+        j = bound - k + i  # round i draws from 0..j; a repeat takes j itself, which no earlier round could
+        t = (u[:, i] * (j + 1)).long()
+        chosen[:, i] = torch.where((chosen[:, :i] == t[:, None]).any(1), j, t)
+    return chosen
+
+
 def _check_1d(name: str, t: Tensor, length: int | None = None) -> None:
     if t.dim() != 1 or (length is not None and len(t) != length):
         want = f"({length},)" if length is not None else "1-D"
@@ -45,12 +83,17 @@ def _check_1d(name: str, t: Tensor, length: int | None = None) -> None:
 class Sampler(ABC):
     """Base of every sampler; holds and validates the training-node tables.
 
+    ``needs_embeddings``: whether ``sample`` reads the current embeddings (then the network computes
+    every node before sampling; otherwise sampling comes first and it computes the sampled rows).
+
     Args: room_nodes ``(R,)`` long node id of each room; train_nodes
     ``(n_train,)`` long node ids of the training object nodes; train_node_room
     ``(n_train,)`` long GT room (0..R-1) of each; pos_weight_of ``(n_train,)``
     float weight of the edge between each training node and its GT room;
     k negatives per sample; batch_size samples per call.
     """
+
+    needs_embeddings = False
 
     def __init__(
         self,

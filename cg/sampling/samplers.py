@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from cg.sampling.base import Batch, Sampler, random_subset
+from cg.sampling.base import Batch, Sampler, distinct_below, random_subset
 
 
 class RoomAnchorSampler(Sampler):
@@ -45,9 +45,12 @@ class RoomAnchorSampler(Sampler):
         return room, self._by_room[self._offsets[room] + within]
 
     def _negatives(self, room: Tensor, generator: torch.Generator, embeddings: Tensor | None) -> Tensor:
-        """``(B, K)`` training indices outside each anchor room; ``embeddings`` is for subclasses."""
-        outside = self.train_node_room[None, :] != room[:, None]
-        return random_subset(outside, self.k, generator)
+        """``(B, K)`` distinct training indices outside each anchor room, uniformly; ``embeddings`` is for
+        subclasses."""
+        # the outside of room r is _by_room without r's run: number it 0..n - count - 1 and skip the run
+        start, count = self._offsets[room, None], self._counts[room, None]
+        pick = distinct_below(len(self.train_nodes) - count[:, 0], self.k, generator)
+        return self._by_room[torch.where(pick < start, pick, pick + count)]
 
     def sample(self, generator: torch.Generator, embeddings: Tensor | None = None) -> Batch:
         """Draw ``batch_size`` samples; ``embeddings`` is unused here."""
@@ -69,6 +72,8 @@ class HardNegativeSampler(RoomAnchorSampler):
     cosine similarity to the anchor room's current embedding are kept. The
     selection runs without grad. ``sample`` needs ``embeddings (n_nodes, D)``.
     """
+
+    needs_embeddings = True
 
     def __init__(self, *args, pool: int, **kwargs) -> None:
         """Arguments as :class:`Sampler`, plus the candidate ``pool`` size."""

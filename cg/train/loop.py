@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import copy
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import torch
+from hydra.utils import instantiate
 from tqdm.auto import tqdm
 
 from cg.graph.build import KnowledgeGraph
@@ -20,13 +22,33 @@ class FitResult:
     history: list[dict[str, float]] = field(default_factory=list)
 
 
+def loss_function(cfg) -> Callable:
+    """The loss of ``cfg.fn`` (conf/loss, a ``_partial_`` config) as a plain ``functools.partial``.
+
+    Hydra's own partial re-checks its target policy on every call (~1 ms, paid every training step);
+    the target was authorised when it was instantiated, so the plain partial calls the same function
+    with the same arguments.
+    """
+    fn = instantiate(cfg.fn)
+    return functools.partial(fn.func, *fn.args, **fn.keywords)
+
+
+def adam(model: torch.nn.Module, cfg) -> torch.optim.Adam:
+    """Adam with ``cfg.lr`` and ``cfg.weight_decay`` (conf/train), fused: one kernel for all parameters."""
+    return torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
+
+
 def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, generator) -> float:
     """One optimisation step; returns the loss."""
     model.train()
     optimizer.zero_grad()
-    z = model(graph.data)
-    batch = sampler.sample(generator, z.detach())
-    loss = loss_fn(z[batch.anchor], z[batch.positive], z[batch.negatives], batch.pos_weight)
+    if sampler.needs_embeddings:
+        z = model(graph.data)
+        batch = sampler.sample(generator, z.detach())
+    else:  # the loss reads only the sampled nodes: the network's row-wise tail computes just those
+        nodes, batch = sampler.sample(generator).compact()
+        z = model(graph.data, rows=nodes)
+    loss = loss_fn(*batch.gather(z), batch.pos_weight)
     if not torch.isfinite(loss):
         raise FloatingPointError(f"training loss became {loss.item()}; try a larger loss.temperature or a lower train.lr")
     loss.backward()

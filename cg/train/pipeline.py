@@ -18,7 +18,7 @@ from cg.graph.soft_scores import agreement_with, best_room
 from cg.model.checkpoint import load_released
 from cg.train.artifacts import log_training_artifacts
 from cg.train.inference import affinities, object_scores
-from cg.train.loop import fit
+from cg.train.loop import adam, fit, loss_function
 from cg.train.protocol import Split
 
 
@@ -102,13 +102,13 @@ def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
                          **annotation_agreement(s.features.objects, s.object_room)})
     model = make_model(cfg)
     sampler = instantiate(cfg.sampling)(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room, graph.pos_weight)
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
+    optimizer = adam(model, cfg.train)
 
     def scores_of(model, nodes):
         return affinities(model, graph, *s.queries(nodes, cfg.inference.query), cfg.inference.rooms)
 
     validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
-    result = fit(model, graph, sampler, instantiate(cfg.loss.fn), optimizer, cfg.train, validate,
+    result = fit(model, graph, sampler, loss_function(cfg.loss), optimizer, cfg.train, validate,
                  tracker.log_metrics, generator)
     tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val, "epochs_run": result.epochs_run})
     objects, scores = scores_of(model, s.split.test)

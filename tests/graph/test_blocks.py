@@ -79,3 +79,16 @@ def test_nodes_already_in_clique_order_need_no_gather() -> None:
     assert blocks.order is None and blocks.inverse is None and len(blocks.blocks) == 3
     h = torch.randn(len(groups), 4)
     assert torch.allclose(blocks @ h, dense @ h, atol=1e-6)
+
+
+def test_contiguous_groups_with_ungrouped_nodes_after_them_need_no_gather() -> None:
+    adj, groups = _clique_graph(seed=4)
+    order = torch.argsort(torch.where(groups < 0, 99, groups), stable=True)  # cliques first, ungrouped last
+    dense = adj.to_dense()[order][:, order]
+    blocks = BlockAdjacency.from_csr(dense.to_sparse_csr(), groups[order], min_size=1)
+    assert blocks.order is None and blocks.starts == (0, 4, 7)  # group 0 has 4 nodes, 1 and 2 have 3
+    h = torch.randn(len(groups), 4, requires_grad=True)
+    upstream = torch.randn(len(groups), 4)
+    (blocks @ h).backward(upstream)
+    assert torch.allclose(blocks @ h.detach(), dense @ h.detach(), atol=1e-6)
+    assert torch.allclose(h.grad, dense.T @ upstream, atol=1e-6)

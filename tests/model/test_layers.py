@@ -11,7 +11,7 @@ import torch
 from torch_geometric.nn import GCNConv
 
 from cg.graph.adjacency import csr_transpose, gcn_normalized_adjacency
-from cg.model.layers import Dropout, PrecomputedGCNConv, propagate
+from cg.model.layers import Dropout, PrecomputedGCNConv, keep_mask, propagate
 
 BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "gcn_epoch.py"
 
@@ -125,7 +125,9 @@ def test_dropout_keeps_with_probability_one_minus_p_and_scales() -> None:
     y = layer(x)
     kept = y != 0
     assert kept.float().mean().item() == pytest.approx(0.6, abs=0.005)
-    assert torch.allclose(y[kept], torch.full_like(y[kept], 1 / 0.6))
+    # p is used as 26214 / 2**16, and the scale is exactly its inverse keep rate: E[y] = x
+    assert torch.equal(y[kept], torch.full_like(y[kept], 65536 / (65536 - 26214)))
+    assert y.mean().item() == pytest.approx(1.0, abs=0.01)
     y.sum().backward()
     assert torch.equal(x.grad, y.detach())  # d(x * keep)/dx = keep
     assert torch.equal(layer.eval()(x), x)
@@ -135,3 +137,22 @@ def test_dropout_keeps_with_probability_one_minus_p_and_scales() -> None:
 def test_dropout_edge_probabilities(p: float) -> None:
     x = torch.randn(5, 7)
     assert torch.equal(Dropout(p).train()(x), x if p == 0 else torch.zeros_like(x))
+
+
+@pytest.mark.parametrize("p", [0.1, 0.5, 0.9])
+def test_keep_mask_rate_and_independence(p: float) -> None:
+    torch.manual_seed(1)
+    keep = keep_mask(torch.empty(1001, 203), p) > 0  # numel not a multiple of 4: the last draw is cut
+    assert keep.float().mean().item() == pytest.approx(1 - p, abs=0.005)
+    # the four 16-bit elements of one 64-bit draw are independent: neighbours kept together at (1-p)^2
+    both = (keep.flatten()[:-1] & keep.flatten()[1:]).float().mean().item()
+    assert both == pytest.approx((1 - p) ** 2, abs=0.005)
+
+
+def test_keep_mask_takes_the_input_dtype_and_the_global_seed() -> None:
+    x = torch.empty(64, 33, dtype=torch.float16)
+    torch.manual_seed(3)
+    first = keep_mask(x, 0.5)
+    torch.manual_seed(3)
+    assert first.dtype == torch.float16 and torch.equal(first, keep_mask(x, 0.5))
+    assert set(first.unique().tolist()) == {0.0, 2.0}

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from cg.sampling import Batch, HardNegativeSampler, ObjectAnchorSampler, RoomAnchorSampler, random_subset
+from cg.sampling import Batch, HardNegativeSampler, ObjectAnchorSampler, RoomAnchorSampler, distinct_below, random_subset
 
 # 20 training nodes (even ids 0..38; odd ids are non-training nodes) over rooms 0..2; room 3 has none
 TRAIN_NODES = torch.arange(0, 40, 2)
@@ -143,3 +143,52 @@ def test_random_subset_is_uniform_over_allowed() -> None:
     assert counts[1] == counts[4] == 0
     assert ((counts[[0, 2, 3]] - 4000).abs() < 200).all()  # each allowed column is in 2/3 of the rows
 
+
+
+def test_distinct_below_is_uniform_over_subsets() -> None:
+    bound = torch.tensor([5, 3]).repeat(6000)  # rows alternate between 0..4 and 0..2
+    picks = distinct_below(bound, 2, _gen())
+    assert (picks >= 0).all() and (picks < bound[:, None]).all() and (picks[:, 0] != picks[:, 1]).all()
+    pairs = picks.sort(dim=1).values
+    for b, n_subsets in ((5, 10), (3, 3)):
+        rows = pairs[bound == b]
+        counts = torch.bincount(rows[:, 0] * b + rows[:, 1], minlength=b * b)
+        counts = counts[counts > 0]
+        assert len(counts) == n_subsets  # every 2-subset occurs, and nothing else
+        assert ((counts - 6000 / n_subsets).abs() < 0.1 * 6000 / n_subsets).all()
+
+
+def test_room_anchor_negatives_are_uniform_over_the_outside() -> None:
+    batch = _make(RoomAnchorSampler, k=3, batch_size=6000).sample(_gen())
+    negatives = batch.negatives[batch.anchor == 40]  # room 0: 12 training nodes lie outside it
+    counts = torch.bincount(negatives.flatten(), minlength=40)
+    outside = [n for n, r in ROOM_OF.items() if r != 0]
+    assert counts.sum() == counts[outside].sum()
+    expected = len(negatives) * 3 / 12
+    assert ((counts[outside] - expected).abs() < 0.1 * expected).all()
+
+
+def test_batch_gather_matches_indexing_values_and_gradients() -> None:
+    batch = _make(RoomAnchorSampler, k=4, batch_size=9).sample(_gen())
+    z = torch.randn(44, 5, generator=_gen(2), requires_grad=True)
+    gathered = batch.gather(z)
+    indexed = (z[batch.anchor], z[batch.positive], z[batch.negatives])
+    assert all(torch.equal(a, b) for a, b in zip(gathered, indexed))
+    weights = [torch.randn(t.shape, generator=_gen(i)) for i, t in enumerate(gathered)]
+    grad_one = torch.autograd.grad(sum((t * w).sum() for t, w in zip(gathered, weights)), z)[0]
+    grad_three = torch.autograd.grad(sum((t * w).sum() for t, w in zip(indexed, weights)), z)[0]
+    assert torch.allclose(grad_one, grad_three, atol=1e-6)
+
+
+def test_compact_batch_reads_the_same_rows() -> None:
+    batch = _make(RoomAnchorSampler, k=4, batch_size=9).sample(_gen())
+    nodes, compact = batch.compact()
+    assert torch.equal(nodes, torch.unique(torch.cat([batch.anchor, batch.positive, batch.negatives.flatten()])))
+    z = torch.randn(44, 5, generator=_gen(2))
+    assert all(torch.equal(a, b) for a, b in zip(compact.gather(z[nodes]), batch.gather(z)))
+    assert torch.equal(compact.pos_weight, batch.pos_weight)
+
+
+def test_only_hard_negatives_need_embeddings() -> None:
+    needs = {cls.__name__: cls.needs_embeddings for cls in (RoomAnchorSampler, ObjectAnchorSampler, HardNegativeSampler)}
+    assert needs == {"RoomAnchorSampler": False, "ObjectAnchorSampler": False, "HardNegativeSampler": True}

@@ -1,0 +1,34 @@
+"""Every ``model=`` encoder: ``rows`` returns exactly those rows of the full output."""
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra.utils import instantiate
+
+from cg.graph.build import build_graph
+from tests.conftest import CONF, compose_config
+
+MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml"))
+
+
+def _graph(cfg, dim: int):
+    generator = torch.Generator().manual_seed(0)
+    node_object = torch.arange(6).repeat_interleave(2)
+    object_room = torch.tensor([0, 0, 1, 1, 2, 2])
+    x, rooms = torch.randn(len(node_object), dim, generator=generator), torch.randn(3, dim, generator=generator)
+    pos, neg = torch.rand(2, 6, 3, generator=generator).numpy()
+    return build_graph(x, node_object, object_room, rooms, pos, neg, cfg.edges, generator)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_rows_are_the_rows_of_the_full_output(model: str, tmp_path) -> None:
+    cfg = compose_config([f"model={model}"], tmp_path)
+    torch.manual_seed(0)
+    net = instantiate(cfg.model.net).eval()  # in_dim = out_dim = the arch's width, for the residual model
+    with torch.no_grad():
+        for p in net.parameters():  # residual heads and the propagation mix start at zero: move them
+            p.add_(0.1 * torch.randn_like(p))
+    data = _graph(cfg, cfg.arch.dim).data
+    rows = torch.tensor([0, 3, 4, 12, 14])
+    with torch.no_grad():
+        assert torch.allclose(net(data, rows=rows), net(data)[rows], atol=1e-6)

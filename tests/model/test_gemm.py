@@ -1,0 +1,49 @@
+"""cg.model.gemm.linear: F.linear's values and gradients on oneDNN, and F.linear where oneDNN cannot run."""
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from cg.model.gemm import linear, onednn_available
+
+
+def _inputs(bias: bool, x_grad: bool, dtype=torch.float32):
+    generator = torch.Generator().manual_seed(0)
+    x = torch.randn(37, 19, generator=generator, dtype=dtype).requires_grad_(x_grad)
+    weight = torch.randn(11, 19, generator=generator, dtype=dtype, requires_grad=True)
+    b = torch.randn(11, generator=generator, dtype=dtype, requires_grad=True) if bias else None
+    return x, weight, b
+
+
+def _run(fn, x, weight, b, upstream, **kwargs):
+    for t in (x, weight, b):
+        if t is not None:
+            t.grad = None
+    out = fn(x, weight, b, **kwargs)
+    out.backward(upstream)
+    return out.detach(), [None if t is None or t.grad is None else t.grad.clone() for t in (x, weight, b)]
+
+
+@pytest.mark.parametrize("bias", [True, False])
+@pytest.mark.parametrize("x_grad", [True, False])
+@pytest.mark.parametrize("keep_transpose", [True, False])
+def test_matches_f_linear(bias: bool, x_grad: bool, keep_transpose: bool) -> None:
+    assert onednn_available(torch.empty(1))  # the wheels this project pins ship oneDNN: the fast path is tested
+    x, weight, b = _inputs(bias, x_grad)
+    upstream = torch.randn(37, 11, generator=torch.Generator().manual_seed(1))
+    kwargs = {"x_t": x.detach().t().contiguous()} if keep_transpose else {}
+    ours, our_grads = _run(linear, x, weight, b, upstream, **kwargs)
+    ref, ref_grads = _run(F.linear, x, weight, b, upstream)
+    assert torch.allclose(ours, ref, atol=1e-5)
+    for mine, theirs in zip(our_grads, ref_grads):
+        assert (mine is None) == (theirs is None)
+        if mine is not None:
+            assert mine.shape == theirs.shape and torch.allclose(mine, theirs, atol=1e-5)
+
+
+def test_float64_takes_f_linear_and_passes_gradcheck() -> None:
+    x, weight, b = _inputs(True, True, dtype=torch.float64)
+    assert not onednn_available(x)
+    assert torch.equal(linear(x, weight, b), F.linear(x, weight, b))
+    assert torch.autograd.gradcheck(linear, (x, weight, b))
