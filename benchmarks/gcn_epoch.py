@@ -18,7 +18,7 @@ All four share the rest of the step (sampler, loss, fused Adam). It prints per v
 s/epoch (the target's measure), the median and the min, the ratios of means, and the max
 |output - pyg| (eval mode, same weights).
 
-    python benchmarks/gcn_epoch.py            # paper scale, ~1 minute
+    python benchmarks/gcn_epoch.py            # paper scale, ~40 s
     python benchmarks/gcn_epoch.py --smoke    # tiny graph, seconds
 """
 from __future__ import annotations
@@ -102,11 +102,13 @@ def _with_data(graph: KnowledgeGraph, data: Data) -> KnowledgeGraph:
     return KnowledgeGraph(data, graph.node_object, graph.node_room, graph.room_nodes, graph.pos_weight, graph.counts)
 
 
-def time_epochs(model: nn.Module, graph: KnowledgeGraph, cfg, epochs: int) -> dict[str, float]:
-    """Mean, median and min seconds of ``epochs`` harness training steps, after one warm-up step.
+def time_epochs(model: nn.Module, graph: KnowledgeGraph, cfg, epochs: int, warmup: int) -> dict[str, float]:
+    """Mean, median and min seconds of ``epochs`` harness training steps, after ``warmup`` untimed ones.
 
     Each variant runs alone, as a training run would: taking turns step by step, the dense variant's
-    64 MB matrix would evict the others' working sets from the CPU cache between their steps.
+    64 MB matrix would evict the others' working sets from the CPU cache between their steps. The
+    first steps of a run pay one-time costs (allocator growth, oneDNN's kernel setup, caches): up to
+    1.6x a steady step here, while a training run takes 100+ steps.
     """
     generator = torch.Generator().manual_seed(cfg.seed)
     torch.manual_seed(cfg.seed)
@@ -115,11 +117,11 @@ def time_epochs(model: nn.Module, graph: KnowledgeGraph, cfg, epochs: int) -> di
     loss_fn = loss_function(cfg.loss)
     optimizer = adam(model, cfg.train)
     seconds = []
-    for _ in range(epochs + 1):
+    for _ in range(warmup + epochs):
         start = time.perf_counter()
         train_step(model, graph, sampler, loss_fn, optimizer, generator)
         seconds.append(time.perf_counter() - start)
-    timed = seconds[1:]
+    timed = seconds[warmup:]
     return {"epoch_s": statistics.mean(timed), "median_s": statistics.median(timed), "min_s": min(timed)}
 
 
@@ -139,7 +141,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--images-per-object", type=int, default=15)
     parser.add_argument("--rooms", type=int, default=17)
     parser.add_argument("--dim", type=int, default=1024)
-    parser.add_argument("--epochs", type=int, default=20, help="timed epochs per variant (after 1 warm-up)")
+    parser.add_argument("--epochs", type=int, default=30, help="timed epochs per variant")
+    parser.add_argument("--warmup", type=int, default=5, help="untimed epochs before them (pyg: 1)")
     parser.add_argument("--pyg-epochs", type=int, default=3, help="timed epochs for pyg (seconds each at paper scale)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--smoke", action="store_true", help="tiny graph (6 objects x 3 images, 3 rooms, dim 16)")
@@ -147,6 +150,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if args.smoke:
         args.objects, args.images_per_object, args.rooms, args.dim = 6, 3, 3, 16
         args.epochs = args.pyg_epochs = 2
+        args.warmup = 1
     return args
 
 
@@ -187,7 +191,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, object]:
     runs = variants(graph, cfg, args.dim)
     states = {name: copy.deepcopy(model.state_dict()) for name, (model, _) in runs.items()}
     # pyg last: its GB-sized message tensors leave the allocator in a state that slows later runs
-    timings = {name: time_epochs(model, g, cfg, args.pyg_epochs if name == "pyg" else args.epochs)
+    timings = {name: time_epochs(model, g, cfg, *((args.pyg_epochs, 1) if name == "pyg" else (args.epochs, args.warmup)))
                for name, (model, g) in runs.items()}
     diffs = output_diffs(runs, states)
     print_report(graph, args.dim, timings, diffs)
