@@ -6,8 +6,8 @@ forward product and the input gradient (measured on the 2-core EPYC this project
 ``benchmarks/gcn_epoch.py`` shows the effect on whole epochs). oneDNN is torch's other CPU GEMM,
 reached through ``torch.ops.mkldnn._linear_pointwise`` (the op torch's compiler emits for linear
 layers); that op has no gradient, so this module gives it one. The weight gradient runs on
-oneDNN when the caller keeps the input's transpose (a constant input), on MKL otherwise. Both compute in float32: results agree with ``F.linear`` to
-float32 rounding, not bit for bit.
+oneDNN when the caller keeps the input's transpose (a constant input), on MKL otherwise. Both
+compute in float32: results agree with ``F.linear`` to float32 rounding, not bit for bit.
 """
 from __future__ import annotations
 

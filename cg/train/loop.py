@@ -30,7 +30,7 @@ def loss_function(cfg) -> Callable:
     with the same arguments.
     """
     fn = instantiate(cfg.fn)
-    return functools.partial(fn.func, *fn.args, **fn.keywords)
+    return functools.partial(fn.func, *fn.args, **fn.keywords) if isinstance(fn, functools.partial) else fn
 
 
 def adam(model: torch.nn.Module, cfg) -> torch.optim.Adam:
