@@ -73,16 +73,22 @@ def commands(runs: pd.DataFrame, parents: dict[str, ParentRun]) -> list[str]:
             else f"- `{command}`: {n} run{'s' if n > 1 else ''}" for (command, kind), n in sorted(counts.items())]
 
 
+def short_commit(commit: str) -> str:
+    """The first 12 characters of a ``cg.commit`` tag, keeping its ``-dirty`` mark (a run whose tracked
+    files differed from that commit, e.g. after a sweep rewrote its best-config file)."""
+    return commit[:12] + ("-dirty" if commit.endswith("-dirty") else "")
+
+
 def provenance(runs: pd.DataFrame, parents: dict[str, ParentRun]) -> str:
     """Which runs a page was built from: commands, commits and run dates (never the generation time)."""
     if runs.empty:
         return "_No runs found._\n"
     dates = pd.to_datetime(runs["start_time"], utc=True)
-    commits = sorted(runs["tags.cg.commit"].dropna().unique()) if "tags.cg.commit" in runs else []
+    commits = sorted({short_commit(c) for c in runs["tags.cg.commit"].dropna()}) if "tags.cg.commit" in runs else []
     lines = [
         f"Built by `python -m cg.report` from {len(runs)} MLflow runs, started "
         f"{dates.min():%Y-%m-%d %H:%M} to {dates.max():%Y-%m-%d %H:%M} UTC, at commit(s) "
-        + (", ".join(f"`{c[:12]}`" for c in commits) or "unknown") + ".",
+        + (", ".join(f"`{c}`" for c in commits) or "unknown") + ".",
         "",
         "Commands:",
         "",

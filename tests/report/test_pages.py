@@ -9,6 +9,7 @@ from mlflow.tracking import MlflowClient
 from scipy.stats import wilcoxon
 
 from cg.report.__main__ import main
+from cg.report.markdown import provenance
 
 OBJECTS = ["apple", "bowl", "cup", "drill", "fork", "glass", "hammer", "iron"]
 AP = {  # Table I baselines on all eight objects; rn50 has the best mAP, so it must be picked, not typed
@@ -247,3 +248,10 @@ def test_regeneration_is_byte_identical(reports):
     assert {"README.md", "sweep_tk.png", "significance.md"} <= set(names)
     for name in names:
         assert (first / name).read_bytes() == (second / name).read_bytes(), name
+
+
+def test_provenance_keeps_the_dirty_mark_and_lists_each_commit_once() -> None:
+    commit = "b5aa69ce5207c0ffee0123456789abcdef012345"
+    runs = pd.DataFrame({"start_time": pd.to_datetime(["2026-12-13 12:34", "2026-12-13 12:44"], utc=True),
+                         "tags.cg.commit": [commit, commit + "-dirty"], "tags.cg.command": ["python -m cg.run"] * 2})
+    assert "at commit(s) `b5aa69ce5207`, `b5aa69ce5207-dirty`." in provenance(runs, {})
