@@ -1,5 +1,5 @@
 # @package _global_
-# Best trial 7 of sweep temperature_k (best_val_mAP 0.7259) from sweeps/temperature_k.yaml.
+# Best trial 7 of sweep temperature_k (best_val_mAP 0.6037) from sweeps/temperature_k.yaml.
 # Rerun: python -m cg.run +experiment=best_temperature_k
 # Overrides: method=clipgraphs arch=vit features=released_text train.epochs=100 train.patience=6 train.progress=false train.tsne=false loss.temperature=0.014210736239935738 sampling.k=51
 defaults:
