@@ -39,7 +39,7 @@ from cg.graph.build import KnowledgeGraph, build_graph, clique_order, to_data
 from cg.graph.edges import EdgeTable
 from cg.model.encoders import GCNEncoder
 from cg.sweep.compose import compose_full, task_config
-from cg.train.loop import adam, loss_function, train_step
+from cg.train.loop import adam, loss_function, sampler_for, train_step
 
 MAX_OUTPUT_DIFF = 1e-4
 TARGET_S, TARGET_SPEEDUP = 0.05, 50.0  # issue 3's goal on the 2-core CPU
@@ -112,8 +112,7 @@ def time_epochs(model: nn.Module, graph: KnowledgeGraph, cfg, epochs: int, warmu
     """
     generator = torch.Generator().manual_seed(cfg.seed)
     torch.manual_seed(cfg.seed)
-    sampler = instantiate(cfg.sampling)(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room,
-                                        graph.pos_weight)
+    sampler = sampler_for(cfg.sampling, graph)
     loss_fn = loss_function(cfg.loss)
     optimizer = adam(model, cfg.train)
     seconds = []

@@ -8,7 +8,7 @@ import pandas as pd
 from cg.report import images, unseen
 from cg.report.baselines import CLIP_TEXT, LABELS, TABLE1_COMMAND, best_encoder, encoder_runs
 from cg.report.comparison import ours
-from cg.report.markdown import signed
+from cg.report.markdown import signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.per_object import ARTIFACT, mean_ap
 from cg.report.stats import LEVEL, RESAMPLES, SEED, PairedTest, paired_test
@@ -46,13 +46,16 @@ def h1(inputs: Inputs) -> list[Comparison]:
     return [Comparison("H1", clip, encoder(inputs.runs, other), "all objects (Table I)") for other in ("roberta", "glove")]
 
 
+def untuned_image(inputs: Inputs, name: str, arch: str) -> System:
+    """Table II's zero-shot CLIP image features of one backbone."""
+    runs = images.image_runs(inputs.runs, inputs.defaults, "zero_shot", "nodes", arch)
+    return System(images.label(f"untuned CLIP image, {name} (Table II)", runs), runs,
+                  images.COMMANDS["zero_shot"].format(arch=arch))
+
+
 def h2(inputs: Inputs) -> list[Comparison]:
-    def image(name, arch):
-        runs = images.image_runs(inputs.runs, inputs.defaults, "zero_shot", "nodes", arch)
-        return System(images.label(f"untuned CLIP image, {name} (Table II)", runs), runs,
-                      images.COMMANDS["zero_shot"].format(arch=arch))
-    return [Comparison("H2", image(name, arch), encoder(inputs.runs, arch, "CLIP text (Table I): "), "seen-split test objects")
-            for name, arch in images.ARCHS]
+    return [Comparison("H2", untuned_image(inputs, name, arch), encoder(inputs.runs, arch, "CLIP text (Table I): "),
+                       "seen-split test objects") for name, arch in images.ARCHS]
 
 
 def text_pair(inputs: Inputs, name: str, arch: str) -> Comparison:
@@ -65,14 +68,11 @@ def text_pair(inputs: Inputs, name: str, arch: str) -> Comparison:
 
 def image_pair(inputs: Inputs, name: str, arch: str) -> Comparison:
     trained = images.image_runs(inputs.runs, inputs.defaults, "clipgraphs", "nodes", arch)
-    untrained = images.image_runs(inputs.runs, inputs.defaults, "zero_shot", "nodes", arch)
     return Comparison(
         "H3 (i)",
         System(images.label(f"CLIPGraphs, {name} (Table III)", trained), trained,
                images.COMMANDS["clipgraphs"].format(arch=arch, inference="nodes")),
-        System(images.label(f"untuned CLIP image, {name} (Table II)", untrained), untrained,
-               images.COMMANDS["zero_shot"].format(arch=arch)),
-        "seen-split test objects")
+        untuned_image(inputs, name, arch), "seen-split test objects")
 
 
 def h3_backbones(inputs: Inputs) -> list[Comparison]:
@@ -160,8 +160,7 @@ def build(inputs: Inputs) -> Page:
         "under missing cells with the reason.\n",
         method_text(),
         "## Tests\n",
-        pd.DataFrame([{c: r.get(c, "-") for c in COLUMNS} for r in rows]).to_markdown(index=False, disable_numparse=True)
-        + "\n",
+        table([{c: r.get(c, "-") for c in COLUMNS} for r in rows]),
     ]
     return Page("significance.md", "Significance: H1-H3 as paired tests over objects",
                 "H1-H3: Wilcoxon signed-rank tests and bootstrap CIs over objects",

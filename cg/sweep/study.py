@@ -89,17 +89,14 @@ def _check_command_line(spec: SweepSpec, overrides: tuple[str, ...]) -> None:
 
 
 def _open_study(spec: SweepSpec, name: str, url: str, tracking: Tracking) -> Study:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ExperimentalWarning)  # heartbeats are "experimental" since Optuna 2.9
-        retry = RetryHeartbeatStaleTrialCallback(max_retry=1)
-
     def on_stale(study: Study, trial: FrozenTrial) -> None:
         # the process running this trial died: its MLflow run says RUNNING forever unless told
         tracking.fail_trial_runs(name, trial.number)
         retry(study, trial)
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ExperimentalWarning)
+        warnings.simplefilter("ignore", ExperimentalWarning)  # heartbeats are "experimental" since Optuna 2.9
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=1)
         storage = make_storage(url, spec, on_stale)
     return optuna.create_study(storage=storage, study_name=name, direction=spec.direction, load_if_exists=True,
                                sampler=make_sampler(spec), pruner=make_pruner(spec))

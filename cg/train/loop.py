@@ -22,6 +22,11 @@ class FitResult:
     history: list[dict[str, float]] = field(default_factory=list)
 
 
+def sampler_for(cfg, graph: KnowledgeGraph) -> Sampler:
+    """The sampler of ``cfg`` (conf/sampling) over the graph's rooms and object nodes (all of them train)."""
+    return instantiate(cfg)(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room, graph.pos_weight)
+
+
 def loss_function(cfg) -> Callable:
     """The loss of ``cfg.fn`` (conf/loss, a ``_partial_`` config) as a plain ``functools.partial``.
 

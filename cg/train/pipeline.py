@@ -18,7 +18,7 @@ from cg.graph.soft_scores import agreement_with, best_room
 from cg.model.checkpoint import load_released
 from cg.train.artifacts import log_training_artifacts
 from cg.train.inference import affinities, object_scores
-from cg.train.loop import adam, fit, loss_function
+from cg.train.loop import adam, fit, loss_function, sampler_for
 from cg.train.protocol import Split
 
 
@@ -101,7 +101,7 @@ def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
     tracker.log_metrics({**graph.counts, **{f"split_{k}": v for k, v in s.split.sizes().items()},
                          **annotation_agreement(s.features.objects, s.object_room)})
     model = make_model(cfg)
-    sampler = instantiate(cfg.sampling)(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room, graph.pos_weight)
+    sampler = sampler_for(cfg.sampling, graph)
     optimizer = adam(model, cfg.train)
 
     def scores_of(model, nodes):
