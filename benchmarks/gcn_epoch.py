@@ -8,7 +8,8 @@ forward, room-anchor sampling, the paper's loss, backward, Adam) with four ways 
 
   harness  what ``cg.run`` uses: the normalised adjacency once per graph, its same-room cliques as
            dense blocks (``cg.graph.blocks``), conv1's ``adj @ x`` once, the layers' products on
-           oneDNN (``cg.model.gemm``), ``cg.model.layers.Dropout``
+           oneDNN (``cg.model.gemm``), ``cg.model.layers.Dropout``, the last propagation on the
+           sampled rows only
   csr      the same without dense blocks: the whole adjacency as one CSR matrix (transpose kept)
   dense    the adjacency as a dense (N, N) matrix in every layer, ``nn.Dropout``
   pyg      ``GCNConv(normalize=True, add_self_loops=False)`` on the edge list, ``nn.Dropout``: PyG's
@@ -52,8 +53,12 @@ class DenseGCN(GCNEncoder):
         super().__init__(*args, **kwargs)
         self.dropout = nn.Dropout(self.dropout.p)
 
-    def propagate(self, conv, x, data):
-        return conv(x, data.adj)
+    def activated(self, conv, x, data, rows=None):  # every layer propagates x: no conv1 on adj @ x
+        return self.act(self.propagate(conv, x, data, rows))
+
+    def propagate(self, conv, x, data, rows=None):
+        out = conv(x, data.adj)
+        return out if rows is None else out[rows]
 
 
 class PygGCN(DenseGCN):
@@ -62,8 +67,9 @@ class PygGCN(DenseGCN):
     def layer(self, in_dim, out_dim):
         return GCNConv(in_dim, out_dim, add_self_loops=False, normalize=True, cached=False)
 
-    def propagate(self, conv, x, data):
-        return conv(x, data.edge_index, data.edge_weight)
+    def propagate(self, conv, x, data, rows=None):
+        out = conv(x, data.edge_index, data.edge_weight)
+        return out if rows is None else out[rows]
 
 
 def generate(objects: int, images: int, rooms: int, dim: int, seed: int, overrides: Sequence[str] = ()):

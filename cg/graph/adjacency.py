@@ -42,7 +42,7 @@ def gcn_normalized_adjacency(
     * duplicate edges add up, as they do in message passing.
 
     The result ``adj`` satisfies ``adj @ h == GCNConv propagation of h``, i.e.
-    ``adj[i, j] = sum of norm[e] over edges (j -> i)``; for a symmetric edge list it is symmetric.
+    ``adj[i, j] = sum of norm[e] over edges (j -> i)``; for a symmetric edge list it is exactly symmetric.
 
     Args:
         edge_index: ``(2, E)`` integer tensor of (source, target) node ids in ``[0, num_nodes)``.
@@ -68,7 +68,9 @@ def gcn_normalized_adjacency(
     degree.index_add_(0, target, edge_weight)
     inv_sqrt = degree.pow(-0.5)
     inv_sqrt.masked_fill_(torch.isinf(inv_sqrt), 0.0)
-    norm = inv_sqrt[source] * edge_weight * inv_sqrt[target]
+    # the two degree factors first: their product is the same both ways, so a symmetric edge list
+    # gives an exactly symmetric matrix (PyG's left-to-right product differs in the last bit)
+    norm = edge_weight * (inv_sqrt[source] * inv_sqrt[target])
     # Row = receiving node, so that adj @ h aggregates into the target like message passing.
     # Indices were range-checked above; invariant checks would only repeat that.
     coo = torch.sparse_coo_tensor(

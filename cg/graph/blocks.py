@@ -24,14 +24,17 @@ class BlockAdjacency:
     ``order (N,)`` node ids in that order and ``inverse`` its inverse permutation: both ``None`` when
     every group is contiguous in node order already (``cg.graph.build.clique_order`` builds graphs so),
     and a product then needs no gathers; ``starts`` where each block begins in that order (block ``g``
-    spans ``starts[g]:starts[g] + len(B_g)``; rows in no block get only ``R``); ``rest`` / ``rest_t``
-    the CSR of ``R`` and of ``R^T``. ``adj @ h`` for ``h (N, C)`` gives ``(N, C)`` with a gradient for ``h``.
+    spans ``starts[g]:starts[g] + len(B_g)``; rows in no block get only ``R``); ``blocks_t`` the ``B_g^T``
+    laid out row-major (the same tensors for symmetric blocks, as CLIPGraphs' are: a GEMM reading a
+    transposed operand runs ~10 % slower here); ``rest`` / ``rest_t`` the CSR of ``R`` and of ``R^T``.
+    ``adj @ h`` for ``h (N, C)`` gives ``(N, C)`` with a gradient for ``h``; :meth:`matmul_rows` some rows of it.
     """
 
     order: Tensor | None
     inverse: Tensor | None
     starts: tuple[int, ...]
     blocks: tuple[Tensor, ...]
+    blocks_t: tuple[Tensor, ...]
     rest: Tensor
     rest_t: Tensor
 
@@ -78,7 +81,8 @@ class BlockAdjacency:
                                        check_invariants=False)  # indices come from a valid matrix
         rest = int32_csr(rest.coalesce())
         inverse = None if order is None else position
-        return cls(order, inverse, tuple(starts), tuple(blocks), rest, csr_transpose(rest))
+        blocks_t = tuple(b if torch.equal(b, b.T) else b.T.contiguous() for b in blocks)
+        return cls(order, inverse, tuple(starts), tuple(blocks), blocks_t, rest, csr_transpose(rest))
 
     def __matmul__(self, h: Tensor) -> Tensor:
         return _BlockMatmul.apply(self, h)
@@ -90,13 +94,79 @@ class BlockAdjacency:
             return out
         # each block's product accumulates in place (addmm_), so no per-block buffers, concatenation or sum
         sorted_h, acc = (h, out) if self.order is None else (h[self.order], torch.zeros_like(h))
-        for start, block in zip(self.starts, self.blocks):
+        for start, block in zip(self.starts, self.blocks_t if transpose else self.blocks):
             rows = slice(start, start + len(block))
-            acc[rows].addmm_(block.T if transpose else block, sorted_h[rows])
+            acc[rows].addmm_(block, sorted_h[rows])
         return out if self.order is None else acc[self.inverse] + out
+
+    def matmul_rows(self, h: Tensor, rows: Tensor) -> Tensor:
+        """``(A @ h)[rows]`` with a gradient for ``h``, at the cost of those rows only: ``h (N, C)``,
+        ``rows (S,)`` node ids (any order, repeats allowed) -> ``(S, C)``. A network whose loss reads a
+        few rows after its last propagation needs no more of that propagation, forward or backward."""
+        return _RowsMatmul.apply(self, _RowPlan.of(self, rows), h)
 
     def to_dense(self) -> Tensor:
         return self.product(torch.eye(self.shape[1], dtype=self.rest.dtype))
+
+
+@dataclass(frozen=True)
+class _RowPlan:
+    """Where ``rows`` fall in a ``BlockAdjacency``: ``ids`` the rows sorted by their position in the
+    blocks' order, ``unsort`` the permutation back to the caller's order (``None``: already sorted),
+    and per dense block the span ``(a, b)`` of ``ids`` inside it and those rows of the block ``(b - a, size)``
+    (gathered once: the forward and the backward product both read them)."""
+
+    ids: Tensor
+    unsort: Tensor | None
+    spans: tuple[tuple[int, int], ...]
+    block_rows: tuple[Tensor, ...]
+
+    @classmethod
+    def of(cls, adj: BlockAdjacency, rows: Tensor) -> _RowPlan:
+        position = rows if adj.inverse is None else adj.inverse[rows]
+        unsort = None
+        if not bool((position[1:] >= position[:-1]).all()):
+            position, perm = torch.sort(position)
+            rows, unsort = rows[perm], torch.argsort(perm)
+        starts = torch.tensor(adj.starts, dtype=position.dtype)
+        ends = starts + torch.tensor([len(b) for b in adj.blocks], dtype=position.dtype)
+        # the blocks are disjoint position ranges, so each one's rows are one span of the sorted positions
+        spans = tuple(zip(torch.searchsorted(position, starts).tolist(), torch.searchsorted(position, ends).tolist()))
+        block_rows = tuple(block[position[a:b] - start] for (a, b), start, block in zip(spans, adj.starts, adj.blocks))
+        return cls(rows, unsort, spans, block_rows)
+
+
+def _rows_product(adj: BlockAdjacency, plan: _RowPlan, h: Tensor) -> Tensor:
+    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``."""
+    out = (adj.rest @ h)[plan.ids]  # the rest is a few thousand entries: its full product costs less than picking
+    sorted_h = h if adj.order is None else h[adj.order]
+    for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts):
+        if b > a:
+            out[a:b].addmm_(picked, sorted_h[start:start + picked.shape[1]])
+    return out if plan.unsort is None else out[plan.unsort]
+
+
+def _rows_product_t(adj: BlockAdjacency, plan: _RowPlan, grad: Tensor) -> Tensor:
+    """``A[plan's rows]^T @ grad``: ``(S, C) -> (N, C)``, the gradient of :func:`_rows_product`."""
+    grad = grad if plan.unsort is None else torch.empty_like(grad).index_copy_(0, plan.unsort, grad)
+    spread = grad.new_zeros(adj.shape[0], grad.shape[1]).index_put_((plan.ids,), grad, accumulate=True)
+    out = adj.rest_t @ spread
+    acc = out if adj.order is None else torch.zeros_like(out)
+    for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts):
+        if b > a:
+            acc[start:start + picked.shape[1]].addmm_(picked.T, grad[a:b])
+    return out if adj.order is None else acc[adj.inverse] + out
+
+
+class _RowsMatmul(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, adj: BlockAdjacency, plan: _RowPlan, h: Tensor) -> Tensor:  # type: ignore[override]
+        ctx.adj, ctx.plan = adj, plan
+        return _rows_product(adj, plan, h)
+
+    @staticmethod
+    def backward(ctx, grad: Tensor) -> tuple[None, None, Tensor]:  # type: ignore[override]
+        return None, None, _rows_product_t(ctx.adj, ctx.plan, grad.contiguous())
 
 
 class _BlockMatmul(torch.autograd.Function):

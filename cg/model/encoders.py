@@ -15,6 +15,10 @@ from torch_geometric.nn import GATConv, SAGEConv
 from cg.model.layers import Dropout, PrecomputedGCNConv
 
 
+def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
+    return t if rows is None else t[rows]
+
+
 class _Stack(nn.Module):
     """Layers ``d -> hidden[0] -> ... -> hidden[-1]`` with LeakyReLU and dropout, then a linear head.
 
@@ -41,18 +45,21 @@ class _Stack(nn.Module):
     def layer(self, in_dim: int, out_dim: int) -> nn.Module:
         raise NotImplementedError
 
-    def propagate(self, conv: nn.Module, x: torch.Tensor, data: Data) -> torch.Tensor:
+    def propagate(self, conv: nn.Module, x: torch.Tensor, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
+        """``conv`` applied to ``x`` over the graph ``data``: ``(n, out)``, or ``(S, out)`` for ``rows (S,)``."""
         raise NotImplementedError
 
+    def activated(self, conv: nn.Module, x: torch.Tensor, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
+        """``act(propagate(...))``: a layer's output before dropout (a subclass may compute it in one pass)."""
+        return self.act(self.propagate(conv, x, data, rows))
+
     def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
-        """``(n, out)`` embeddings, or with ``rows (S,)`` node ids ``(S, out)``: those rows only, computed
-        by running what follows the last propagation (activation, dropout, head) on them alone."""
-        pick = (lambda t: t) if rows is None else (lambda t: t[rows])
-        x = data.x if self.convs else pick(data.x)
+        """``(n, out)`` embeddings, or with ``rows (S,)`` node ids ``(S, out)``: those rows only; the last
+        layer computes just them (its propagation where the adjacency allows, then activation, dropout, head)."""
+        x = data.x if self.convs else _pick(data.x, rows)
         for i, conv in enumerate(self.convs, 1):
-            x = self.propagate(conv, x, data)
-            x = self.dropout(self.act(pick(x) if i == len(self.convs) else x))
-        return pick(data.x) + self.head(x) if self.residual else self.head(x)
+            x = self.dropout(self.activated(conv, x, data, rows if i == len(self.convs) else None))
+        return _pick(data.x, rows) + self.head(x) if self.residual else self.head(x)
 
 
 class GCNEncoder(_Stack):
@@ -61,10 +68,16 @@ class GCNEncoder(_Stack):
     def layer(self, in_dim, out_dim):
         return PrecomputedGCNConv(in_dim, out_dim)
 
-    def propagate(self, conv, x, data):
+    def activated(self, conv, x, data, rows=None):
+        slope = self.act.negative_slope
+        if x is data.x and slope > 0:  # conv1 is one GEMM on adj @ x (below): LeakyReLU runs in its epilogue
+            return conv(data.adj_x, None, x_t=data.adj_x_t, rows=rows, negative_slope=slope)
+        return super().activated(conv, x, data, rows)
+
+    def propagate(self, conv, x, data, rows=None):
         if x is data.x:  # adj (x W) = (adj x) W, and adj x of the constant features was computed once
-            return conv(data.adj_x, None, x_t=data.adj_x_t)
-        return conv(x, data.adj)
+            return conv(data.adj_x, None, x_t=data.adj_x_t, rows=rows)
+        return conv(x, data.adj, rows=rows)
 
 
 class GATEncoder(_Stack):
@@ -77,8 +90,8 @@ class GATEncoder(_Stack):
     def layer(self, in_dim, out_dim):
         return GATConv(in_dim, out_dim, heads=self.heads, concat=False, edge_dim=1, add_self_loops=False)
 
-    def propagate(self, conv, x, data):
-        return conv(x, data.edge_index, edge_attr=data.edge_weight[:, None])
+    def propagate(self, conv, x, data, rows=None):
+        return _pick(conv(x, data.edge_index, edge_attr=data.edge_weight[:, None]), rows)
 
 
 class SAGEEncoder(_Stack):
@@ -87,8 +100,8 @@ class SAGEEncoder(_Stack):
     def layer(self, in_dim, out_dim):
         return SAGEConv(in_dim, out_dim)
 
-    def propagate(self, conv, x, data):
-        return conv(x, data.edge_index)
+    def propagate(self, conv, x, data, rows=None):
+        return _pick(conv(x, data.edge_index), rows)
 
 
 class MLPEncoder(_Stack):
@@ -97,8 +110,8 @@ class MLPEncoder(_Stack):
     def layer(self, in_dim, out_dim):
         return nn.Linear(in_dim, out_dim)
 
-    def propagate(self, conv, x, data):
-        return conv(x)
+    def propagate(self, conv, x, data, rows=None):
+        return conv(_pick(x, rows))  # no message passing: the rows depend on their own inputs only
 
 
 class PropagationEncoder(nn.Module):
@@ -124,4 +137,4 @@ class PropagationEncoder(nn.Module):
         for _ in range(self.hops - 1):
             h = data.adj @ h
         z = F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)
-        return z if rows is None else z[rows]
+        return _pick(z, rows)

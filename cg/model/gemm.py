@@ -22,21 +22,26 @@ def onednn_available(x: Tensor) -> bool:
             and hasattr(torch.ops.mkldnn, "_linear_pointwise"))
 
 
-def _onednn(x: Tensor, weight: Tensor, bias: Tensor | None) -> Tensor:
-    return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+def _onednn(x: Tensor, weight: Tensor, bias: Tensor | None, negative_slope: float | None = None) -> Tensor:
+    epilogue = ("none", []) if negative_slope is None else ("leaky_relu", [negative_slope])
+    return torch.ops.mkldnn._linear_pointwise(x, weight, bias, *epilogue, "")
 
 
 class _OneDnnLinear(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor | None, x_t: Tensor | None) -> Tensor:  # type: ignore[override]
-        ctx.save_for_backward(x, weight, x_t)
-        ctx.has_bias = bias is not None
-        return _onednn(x, weight, bias)
+    def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor | None, x_t: Tensor | None,  # type: ignore[override]
+                negative_slope: float | None) -> Tensor:
+        out = _onednn(x, weight, bias, negative_slope)
+        ctx.save_for_backward(x, weight, x_t, None if negative_slope is None else out)
+        ctx.has_bias, ctx.negative_slope = bias is not None, negative_slope
+        return out
 
     @staticmethod
     def backward(ctx, grad: Tensor) -> tuple[Tensor | None, ...]:  # type: ignore[override]
-        x, weight, x_t = ctx.saved_tensors
+        x, weight, x_t, out = ctx.saved_tensors
         grad = grad.contiguous()
+        if ctx.negative_slope is not None:  # a positive slope keeps signs: the output says where the input was > 0
+            grad = torch.ops.aten.leaky_relu_backward(grad, out, ctx.negative_slope, True)
         grad_x = grad_w = grad_b = None
         if ctx.needs_input_grad[0]:
             grad_x = _onednn(grad, weight.t().contiguous(), None)
@@ -44,16 +49,21 @@ class _OneDnnLinear(torch.autograd.Function):
             grad_w = grad.t() @ x if x_t is None else _onednn(x_t, grad.t(), None).t()
         if ctx.has_bias and ctx.needs_input_grad[2]:
             grad_b = grad.sum(0)
-        return grad_x, grad_w, grad_b, None
+        return grad_x, grad_w, grad_b, None, None
 
 
-def linear(x: Tensor, weight: Tensor, bias: Tensor | None = None, x_t: Tensor | None = None) -> Tensor:
-    """``F.linear``: ``x (N, in)``, ``weight (out, in)``, ``bias (out,)`` -> ``(N, out)``.
+def linear(x: Tensor, weight: Tensor, bias: Tensor | None = None, x_t: Tensor | None = None,
+           negative_slope: float | None = None) -> Tensor:
+    """``F.linear``: ``x (N, in)``, ``weight (out, in)``, ``bias (out,)`` -> ``(N, out)``; with
+    ``negative_slope > 0``, ``F.leaky_relu`` of it, computed in the GEMM's epilogue (no second pass).
 
     On oneDNN for 2-d CPU float32 input (see :func:`onednn_available`), on ``F.linear`` otherwise.
     ``x_t``: ``x.T`` contiguous, for a constant ``x`` used every step (the caller keeps it); with it
     the weight gradient runs on oneDNN too.
     """
+    if negative_slope is not None and not negative_slope > 0:
+        raise ValueError(f"negative_slope must be > 0 (the gradient reads signs from the output), got {negative_slope}")
     if x.dim() == 2 and onednn_available(x):
-        return _OneDnnLinear.apply(x.contiguous(), weight, bias, x_t)
-    return F.linear(x, weight, bias)
+        return _OneDnnLinear.apply(x.contiguous(), weight, bias, x_t, negative_slope)
+    out = F.linear(x, weight, bias)
+    return out if negative_slope is None else F.leaky_relu(out, negative_slope)

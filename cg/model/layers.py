@@ -1,10 +1,13 @@
 """Graph convolution over a precomputed normalised adjacency (Kipf & Welling, https://arxiv.org/abs/1609.02907)."""
 from __future__ import annotations
 
+import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from cg.graph.adjacency import csr_transpose
+from cg.graph.blocks import BlockAdjacency
 from cg.model.gemm import linear
 
 
@@ -26,8 +29,9 @@ class _CsrMatmul(torch.autograd.Function):
         return None, None, adj_t @ grad
 
 
-def propagate(adj: Tensor, h: Tensor, adj_t: Tensor | None = None) -> Tensor:
-    """``adj @ h`` with a gradient for ``h`` only: ``(N, M) @ (M, C) -> (N, C)``.
+def propagate(adj: Tensor, h: Tensor, adj_t: Tensor | None = None, rows: Tensor | None = None) -> Tensor:
+    """``adj @ h`` with a gradient for ``h`` only: ``(N, M) @ (M, C) -> (N, C)``; with ``rows (S,)`` node
+    ids, ``(adj @ h)[rows]`` ``(S, C)`` (a :class:`~cg.graph.blocks.BlockAdjacency` computes only those).
 
     ``adj`` is a CSR tensor (fast path, see :func:`cg.graph.adjacency.gcn_normalized_adjacency`)
     or anything with a differentiable ``@`` (a :class:`cg.graph.blocks.BlockAdjacency`, a dense
@@ -35,6 +39,8 @@ def propagate(adj: Tensor, h: Tensor, adj_t: Tensor | None = None) -> Tensor:
     CSR of ``adj.T`` (``adj`` itself when symmetric); without it a CSR backward
     transposes ``adj`` each call - correct, but slow.
     """
+    if rows is not None:
+        return adj.matmul_rows(h, rows) if isinstance(adj, BlockAdjacency) else propagate(adj, h, adj_t)[rows]
     if getattr(adj, "layout", None) == torch.sparse_csr:
         return _CsrMatmul.apply(adj, adj_t, h)
     return adj @ h
@@ -68,8 +74,11 @@ class PrecomputedGCNConv(torch.nn.Module):
         if self.bias is not None:
             torch.nn.init.zeros_(self.bias)
 
-    def forward(self, x: Tensor, adj: Tensor | None, adj_t: Tensor | None = None, x_t: Tensor | None = None) -> Tensor:
-        """``x (N, in)``, ``adj (N, N)`` from ``gcn_normalized_adjacency`` -> ``(N, out)``.
+    def forward(self, x: Tensor, adj: Tensor | None, adj_t: Tensor | None = None, x_t: Tensor | None = None,
+                rows: Tensor | None = None, negative_slope: float | None = None) -> Tensor:
+        """``x (N, in)``, ``adj (N, N)`` from ``gcn_normalized_adjacency`` -> ``(N, out)``, or with
+        ``rows (S,)`` node ids ``(S, out)``: those rows of it, computed alone; with ``negative_slope``,
+        passed through ``leaky_relu``.
 
         ``adj_t``: CSR of ``adj.T`` - ``adj`` itself for a symmetric graph (CLIPGraphs'
         is), ``csr_transpose(adj)`` otherwise; left out, each backward transposes ``adj``.
@@ -77,10 +86,12 @@ class PrecomputedGCNConv(torch.nn.Module):
         once for constant input features), since ``adj (x W^T) = (adj x) W^T``; ``x_t``, that constant
         ``x`` transposed and contiguous, speeds up the weight gradient (see :func:`cg.model.gemm.linear`).
         """
-        if adj is None:
-            return linear(x, self.lin.weight, self.bias, x_t)
-        h = propagate(adj, linear(x, self.lin.weight), adj_t)
-        return h if self.bias is None else h + self.bias
+        if adj is None:  # one GEMM: the bias and the activation run in its epilogue
+            x, x_t = (x, x_t) if rows is None else (x[rows], None)
+            return linear(x, self.lin.weight, self.bias, x_t, negative_slope)
+        h = propagate(adj, linear(x, self.lin.weight), adj_t, rows)
+        h = h if self.bias is None else h + self.bias
+        return h if negative_slope is None else F.leaky_relu(h, negative_slope)
 
     def extra_repr(self) -> str:
         return f"{self.in_channels}, {self.out_channels}, bias={self.bias is not None}"
@@ -106,10 +117,22 @@ class Dropout(torch.nn.Dropout):
 
 def keep_mask(x: Tensor, p: float) -> Tensor:
     """Inverted-dropout multiplier like ``x``: ``1 / (1 - q)`` with probability ``1 - q``, else 0, where
-    ``q = round(p * 2**16) / 2**16``; drawn from torch's default generator."""
+    ``q = round(p * 2**16) / 2**16``; its randomness comes from torch's default generator (:func:`random_words`)."""
     n, levels = x.numel(), 1 << 16
     dropped = round(p * levels)
-    # full-range int64 draws are uniform in every bit, so each int16 view is uniform in [-2**15, 2**15)
-    words = torch.empty((n + 3) // 4, dtype=torch.int64, device=x.device).random_(-(1 << 63), None)
-    bits = words.view(torch.int16)[:n].view(x.shape).to(torch.float32)  # every int16 is exact in float32
+    # uniform 64-bit words are uniform in every bit, so each int16 view is uniform in [-2**15, 2**15)
+    bits = random_words((n + 3) // 4, x.device).view(torch.int16)[:n].view(x.shape).to(torch.float32)
     return bits.ge_(dropped - levels // 2).mul_(levels / (levels - dropped)).to(x.dtype)
+
+
+def random_words(count: int, device: torch.device) -> Tensor:
+    """``(count,)`` uniform int64 words, reproducible under ``torch.manual_seed``.
+
+    On CPU they come from numpy's SFC64 seeded by one 64-bit draw of torch's default generator: torch's
+    CPU generator (mt19937, one thread) takes twice as long, ~1 ms of a paper-scale epoch. Elsewhere
+    from the device's own torch generator.
+    """
+    if device.type != "cpu":
+        return torch.empty(count, dtype=torch.int64, device=device).random_(-(1 << 63), None)
+    seed = int(torch.empty((), dtype=torch.int64).random_(-(1 << 63), None)) % (1 << 64)
+    return torch.from_numpy(np.random.SFC64(seed).random_raw(count).view(np.int64))

@@ -92,3 +92,38 @@ def test_contiguous_groups_with_ungrouped_nodes_after_them_need_no_gather() -> N
     (blocks @ h).backward(upstream)
     assert torch.allclose(blocks @ h.detach(), dense @ h.detach(), atol=1e-6)
     assert torch.allclose(h.grad, dense.T @ upstream, atol=1e-6)
+
+
+@pytest.mark.parametrize("clique_first", [False, True])  # shuffled ids (gathers) / contiguous cliques (none)
+def test_rows_product_and_gradient_are_those_rows_of_the_full_product(clique_first: bool) -> None:
+    adj, groups = _clique_graph(seed=5)
+    if clique_first:
+        order = torch.argsort(torch.where(groups < 0, 99, groups), stable=True)
+        adj, groups = adj.to_dense()[order][:, order].to_sparse_csr(), groups[order]
+    blocks = BlockAdjacency.from_csr(adj, groups, min_size=1)
+    assert (blocks.order is None) == clique_first
+    rows = torch.tensor([7, 2, 5, 2, 10, 0])  # unsorted, a repeat, the ungrouped node
+    h = torch.randn(adj.shape[0], 4, requires_grad=True)
+    upstream = torch.randn(len(rows), 4)
+    blocks.matmul_rows(h, rows).backward(upstream)
+    dense = adj.to_dense()
+    assert torch.allclose(blocks.matmul_rows(h.detach(), rows), (dense @ h.detach())[rows], atol=1e-6)
+    assert torch.allclose(h.grad, dense[rows].T @ upstream, atol=1e-6)
+    h64 = torch.randn(adj.shape[0], 3, dtype=torch.float64, requires_grad=True)
+    blocks64 = BlockAdjacency.from_csr(adj.to_sparse_coo().double().to_sparse_csr(), groups, min_size=1)
+    assert torch.autograd.gradcheck(lambda t: blocks64.matmul_rows(t, rows), (h64,))
+
+
+def test_symmetric_blocks_share_their_transpose_and_asymmetric_ones_keep_it() -> None:
+    adj, groups = _clique_graph(seed=6)
+    dense = adj.to_dense()
+    assert torch.equal(dense, dense.T)  # a symmetric edge list normalises to an exactly symmetric matrix
+    symmetric = BlockAdjacency.from_csr(adj, groups, min_size=1)
+    assert all(b is t for b, t in zip(symmetric.blocks, symmetric.blocks_t))
+    skewed = dense * (1 + torch.rand(dense.shape, generator=torch.Generator().manual_seed(0)))
+    blocks = BlockAdjacency.from_csr(skewed.to_sparse_csr(), groups, min_size=1)
+    assert not any(b is t for b, t in zip(blocks.blocks, blocks.blocks_t))
+    h = torch.randn(len(groups), 4, requires_grad=True)
+    upstream = torch.randn(len(groups), 4)
+    (blocks @ h).backward(upstream)
+    assert torch.allclose(h.grad, skewed.T @ upstream, atol=1e-6)

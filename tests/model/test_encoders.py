@@ -1,4 +1,4 @@
-"""Every ``model=`` encoder: ``rows`` returns exactly those rows of the full output."""
+"""Every ``model=`` encoder: ``rows`` returns those rows of the full output, with the same gradients."""
 from __future__ import annotations
 
 import pytest
@@ -12,8 +12,9 @@ MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml"))
 
 
 def _graph(cfg, dim: int):
+    """Three rooms of 80 image nodes: their cliques are dense blocks, as at paper scale."""
     generator = torch.Generator().manual_seed(0)
-    node_object = torch.arange(6).repeat_interleave(2)
+    node_object = torch.arange(6).repeat_interleave(40)
     object_room = torch.tensor([0, 0, 1, 1, 2, 2])
     x, rooms = torch.randn(len(node_object), dim, generator=generator), torch.randn(3, dim, generator=generator)
     pos, neg = torch.rand(2, 6, 3, generator=generator).numpy()
@@ -29,6 +30,15 @@ def test_rows_are_the_rows_of_the_full_output(model: str, tmp_path) -> None:
         for p in net.parameters():  # residual heads and the propagation mix start at zero: move them
             p.add_(0.1 * torch.randn_like(p))
     data = _graph(cfg, cfg.arch.dim).data
-    rows = torch.tensor([0, 3, 4, 12, 14])
+    assert len(data.adj.blocks) == 3
+    rows = torch.tensor([200, 3, 4, 90, 241, 4, 150])  # any order, a repeat, rooms (240-242) included
+    upstream = torch.randn(len(rows), net(data).shape[1])
+    grads = []
+    for out in (lambda: net(data, rows=rows), lambda: net(data)[rows]):
+        net.zero_grad()
+        (out() * upstream).sum().backward()
+        grads.append([p.grad.clone() for p in net.parameters()])
     with torch.no_grad():
         assert torch.allclose(net(data, rows=rows), net(data)[rows], atol=1e-6)
+    for restricted, full in zip(*grads):  # equal up to float32 rounding of differently ordered sums
+        assert (restricted - full).abs().max() <= 1e-5 * full.abs().max().clamp(min=1)

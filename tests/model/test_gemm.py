@@ -25,16 +25,23 @@ def _run(fn, x, weight, b, upstream, **kwargs):
     return out.detach(), [None if t is None or t.grad is None else t.grad.clone() for t in (x, weight, b)]
 
 
+def _reference(x, weight, b, negative_slope=None):
+    out = F.linear(x, weight, b)
+    return out if negative_slope is None else F.leaky_relu(out, negative_slope)
+
+
 @pytest.mark.parametrize("bias", [True, False])
 @pytest.mark.parametrize("x_grad", [True, False])
 @pytest.mark.parametrize("keep_transpose", [True, False])
-def test_matches_f_linear(bias: bool, x_grad: bool, keep_transpose: bool) -> None:
+@pytest.mark.parametrize("negative_slope", [None, 0.2])
+def test_matches_f_linear(bias: bool, x_grad: bool, keep_transpose: bool, negative_slope) -> None:
     assert onednn_available(torch.empty(1))  # the wheels this project pins ship oneDNN: the fast path is tested
     x, weight, b = _inputs(bias, x_grad)
     upstream = torch.randn(37, 11, generator=torch.Generator().manual_seed(1))
     kwargs = {"x_t": x.detach().t().contiguous()} if keep_transpose else {}
-    ours, our_grads = _run(linear, x, weight, b, upstream, **kwargs)
-    ref, ref_grads = _run(F.linear, x, weight, b, upstream)
+    ours, our_grads = _run(linear, x, weight, b, upstream, negative_slope=negative_slope, **kwargs)
+    ref, ref_grads = _run(_reference, x, weight, b, upstream, negative_slope=negative_slope)
+    assert negative_slope is None or (ref < 0).any()  # the activation's negative side is exercised
     assert torch.allclose(ours, ref, atol=1e-5)
     for mine, theirs in zip(our_grads, ref_grads):
         assert (mine is None) == (theirs is None)
@@ -42,8 +49,16 @@ def test_matches_f_linear(bias: bool, x_grad: bool, keep_transpose: bool) -> Non
             assert mine.shape == theirs.shape and torch.allclose(mine, theirs, atol=1e-5)
 
 
-def test_float64_takes_f_linear_and_passes_gradcheck() -> None:
+@pytest.mark.parametrize("negative_slope", [None, 0.2])
+def test_float64_takes_f_linear_and_passes_gradcheck(negative_slope) -> None:
     x, weight, b = _inputs(True, True, dtype=torch.float64)
     assert not onednn_available(x)
-    assert torch.equal(linear(x, weight, b), F.linear(x, weight, b))
-    assert torch.autograd.gradcheck(linear, (x, weight, b))
+    assert torch.equal(linear(x, weight, b, negative_slope=negative_slope), _reference(x, weight, b, negative_slope))
+    assert torch.autograd.gradcheck(lambda *t: linear(*t, negative_slope=negative_slope), (x, weight, b))
+
+
+@pytest.mark.parametrize("negative_slope", [0.0, -0.1])
+def test_rejects_a_slope_whose_output_hides_the_sign(negative_slope) -> None:
+    x, weight, b = _inputs(True, False)
+    with pytest.raises(ValueError, match=f"negative_slope must be > 0.*got {negative_slope}"):
+        linear(x, weight, b, negative_slope=negative_slope)

@@ -11,7 +11,7 @@ import torch
 from torch_geometric.nn import GCNConv
 
 from cg.graph.adjacency import csr_transpose, gcn_normalized_adjacency
-from cg.model.layers import Dropout, PrecomputedGCNConv, keep_mask, propagate
+from cg.model.layers import Dropout, PrecomputedGCNConv, keep_mask, propagate, random_words
 
 BENCHMARK = Path(__file__).resolve().parents[2] / "benchmarks" / "gcn_epoch.py"
 
@@ -80,6 +80,26 @@ def test_dense_adjacency_and_preprop_paths_agree() -> None:
     sparse_out = ours(x, adj, adj)
     torch.testing.assert_close(ours(x, adj.to_dense()), sparse_out)
     torch.testing.assert_close(ours(propagate(adj, x), None), sparse_out, rtol=1e-5, atol=1e-6)
+
+
+def test_negative_slope_is_leaky_relu_of_the_output_on_both_paths() -> None:
+    edge_index, edge_weight = _graph(symmetric=True, seed=5)
+    adj = gcn_normalized_adjacency(edge_index, edge_weight, 15)
+    _, ours = _pair()
+    x = torch.randn(15, 6)
+    upstream = torch.randn(15, 4)
+    grads = []
+    for run in (lambda: ours(propagate(adj, x), None, negative_slope=0.2),  # fused into the GEMM
+                lambda: ours(x, adj, adj, negative_slope=0.2),
+                lambda: torch.nn.functional.leaky_relu(ours(x, adj, adj), 0.2)):
+        ours.zero_grad()
+        out = run()
+        out.backward(upstream)
+        grads.append((out.detach(), ours.lin.weight.grad.clone(), ours.bias.grad.clone()))
+    assert (grads[-1][0] < 0).any()
+    for fused in grads[:-1]:
+        for mine, reference in zip(fused, grads[-1]):
+            torch.testing.assert_close(mine, reference, rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("bias", [True, False])
@@ -156,3 +176,14 @@ def test_keep_mask_takes_the_input_dtype_and_the_global_seed() -> None:
     torch.manual_seed(3)
     assert first.dtype == torch.float16 and torch.equal(first, keep_mask(x, 0.5))
     assert set(first.unique().tolist()) == {0.0, 2.0}
+    assert not torch.equal(first, keep_mask(x, 0.5))  # the generator moved on: the next mask is a new draw
+
+
+def test_random_words_are_uniform_in_every_bit_and_follow_the_global_seed() -> None:
+    torch.manual_seed(4)
+    words = random_words(20_000, torch.device("cpu"))
+    assert words.shape == (20_000,) and words.dtype == torch.int64
+    bits = (words[:, None] >> torch.arange(64)) & 1  # bit 63 through the arithmetic shift's sign: still 0/1
+    assert torch.allclose(bits.float().mean(0), torch.full((64,), 0.5), atol=0.015)
+    torch.manual_seed(4)
+    assert torch.equal(words, random_words(20_000, torch.device("cpu")))
