@@ -90,13 +90,18 @@ class BlockAdjacency:
     def product(self, h: Tensor, transpose: bool = False) -> Tensor:
         """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``."""
         out = (self.rest_t if transpose else self.rest) @ h  # a fresh dense tensor: the blocks add into it
-        if not self.blocks:
-            return out
-        # each block's product accumulates in place (addmm_), so no per-block buffers, concatenation or sum
-        sorted_h, acc = (h, out) if self.order is None else (h[self.order], torch.zeros_like(h))
-        for start, block in zip(self.starts, self.blocks_t if transpose else self.blocks):
-            rows = slice(start, start + len(block))
-            acc[rows].addmm_(block, sorted_h[rows])
+        sorted_h = h if self.order is None else h[self.order]
+        blocks = self.blocks_t if transpose else self.blocks
+        return self._add_blocks(out, ((s, b, sorted_h[s:s + len(b)]) for s, b in zip(self.starts, blocks)))
+
+    def _add_blocks(self, out: Tensor, products) -> Tensor:
+        """``out (N, C)`` plus, for each ``(start, lhs, rhs)`` of ``products``, ``lhs @ rhs`` added into the
+        rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order.
+
+        Each product accumulates in place (``addmm_``): no per-block buffers, concatenation or sum."""
+        acc = out if self.order is None else torch.zeros_like(out)
+        for start, lhs, rhs in products:
+            acc[start:start + len(lhs)].addmm_(lhs, rhs)
         return out if self.order is None else acc[self.inverse] + out
 
     def matmul_rows(self, h: Tensor, rows: Tensor) -> Tensor:
@@ -150,12 +155,9 @@ def _rows_product_t(adj: BlockAdjacency, plan: _RowPlan, grad: Tensor) -> Tensor
     """``A[plan's rows]^T @ grad``: ``(S, C) -> (N, C)``, the gradient of :func:`_rows_product`."""
     grad = grad if plan.unsort is None else torch.empty_like(grad).index_copy_(0, plan.unsort, grad)
     spread = grad.new_zeros(adj.shape[0], grad.shape[1]).index_put_((plan.ids,), grad, accumulate=True)
-    out = adj.rest_t @ spread
-    acc = out if adj.order is None else torch.zeros_like(out)
-    for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts):
-        if b > a:
-            acc[start:start + picked.shape[1]].addmm_(picked.T, grad[a:b])
-    return out if adj.order is None else acc[adj.inverse] + out
+    products = ((start, picked.T, grad[a:b]) for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts)
+                if b > a)
+    return adj._add_blocks(adj.rest_t @ spread, products)
 
 
 class _RowsMatmul(torch.autograd.Function):

@@ -133,6 +133,10 @@ def random_words(count: int, device: torch.device) -> Tensor:
     from the device's own torch generator.
     """
     if device.type != "cpu":
-        return torch.empty(count, dtype=torch.int64, device=device).random_(-(1 << 63), None)
-    seed = int(torch.empty((), dtype=torch.int64).random_(-(1 << 63), None)) % (1 << 64)
+        return _torch_words(count, device)
+    seed = int(_torch_words(1, device)) % (1 << 64)
     return torch.from_numpy(np.random.SFC64(seed).random_raw(count).view(np.int64))
+
+
+def _torch_words(count: int, device: torch.device) -> Tensor:
+    return torch.empty(count, dtype=torch.int64, device=device).random_(-(1 << 63), None)  # the full int64 range

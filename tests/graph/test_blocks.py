@@ -26,6 +26,12 @@ def _clique_graph(seed: int = 0):
     return gcn_normalized_adjacency(edge_index, torch.cat([weight, weight, torch.ones(n)]), n), groups
 
 
+def _cliques_first(adj, groups):
+    """The same graph as a dense matrix, renumbered so each clique is contiguous and ungrouped nodes come last."""
+    order = torch.argsort(torch.where(groups < 0, 99, groups), stable=True)
+    return adj.to_dense()[order][:, order], groups[order]
+
+
 def test_blocks_and_rest_rebuild_the_matrix() -> None:
     adj, groups = _clique_graph()
     blocks = BlockAdjacency.from_csr(adj, groups, min_size=1)
@@ -83,9 +89,8 @@ def test_nodes_already_in_clique_order_need_no_gather() -> None:
 
 def test_contiguous_groups_with_ungrouped_nodes_after_them_need_no_gather() -> None:
     adj, groups = _clique_graph(seed=4)
-    order = torch.argsort(torch.where(groups < 0, 99, groups), stable=True)  # cliques first, ungrouped last
-    dense = adj.to_dense()[order][:, order]
-    blocks = BlockAdjacency.from_csr(dense.to_sparse_csr(), groups[order], min_size=1)
+    dense, groups = _cliques_first(adj, groups)
+    blocks = BlockAdjacency.from_csr(dense.to_sparse_csr(), groups, min_size=1)
     assert blocks.order is None and blocks.starts == (0, 4, 7)  # group 0 has 4 nodes, 1 and 2 have 3
     h = torch.randn(len(groups), 4, requires_grad=True)
     upstream = torch.randn(len(groups), 4)
@@ -98,8 +103,8 @@ def test_contiguous_groups_with_ungrouped_nodes_after_them_need_no_gather() -> N
 def test_rows_product_and_gradient_are_those_rows_of_the_full_product(clique_first: bool) -> None:
     adj, groups = _clique_graph(seed=5)
     if clique_first:
-        order = torch.argsort(torch.where(groups < 0, 99, groups), stable=True)
-        adj, groups = adj.to_dense()[order][:, order].to_sparse_csr(), groups[order]
+        dense, groups = _cliques_first(adj, groups)
+        adj = dense.to_sparse_csr()
     blocks = BlockAdjacency.from_csr(adj, groups, min_size=1)
     assert (blocks.order is None) == clique_first
     rows = torch.tensor([7, 2, 5, 2, 10, 0])  # unsorted, a repeat, the ungrouped node
