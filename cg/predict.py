@@ -2,77 +2,147 @@
 
     python -m cg.predict --run RUN_ID --image photo.jpg
     python -m cg.predict --checkpoint predictor.pt --text whisk --json
+    python -m cg.predict --run RUN_ID --image photo.jpg --weights /models/ViT-H-14.pt   # or arch.weights=PATH
 
-The query is encoded with the run's CLIP backbone (``arch``: tag or weights file, as in extraction),
-passed through the trained network alone (self edges only, as in the paper's inference), and scored
-by cosine similarity against the room embeddings saved with the run.
+A name among the run's objects is answered from the text embedding the run was trained with (no CLIP model is
+loaded). Any other name, and every image, is encoded with the run's CLIP backbone (``arch``: its hub tag or
+weights file, as in extraction; ``--weights PATH`` or ``arch.*``/``extract.*`` overrides change it), passed
+through the trained network alone (self edges only, as in the paper's inference) and scored by cosine
+similarity against the room embeddings saved with the run.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import sys
+import tempfile
 from pathlib import Path
 
 import torch
-from hydra.utils import instantiate
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
+from cg.data.safe_pickle import load_tensors
+from cg.errors import UserError, reported
 from cg.evaluate.scores import cosine_scores
-from cg.features.errors import FeatureError
+from cg.model.registry import build_encoder
 from cg.train.inference import embed_alone
 
-
-def load_bundle(run_id: str | None, checkpoint: str | None, tracking_uri: str) -> dict:
-    """The predictor bundle of an MLflow run (downloaded) or a local file; weights-only loading."""
-    if run_id:
-        import mlflow
-
-        mlflow.set_tracking_uri(tracking_uri)
-        checkpoint = mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path="predictor.pt")
-    return torch.load(checkpoint, map_location="cpu", weights_only=True)
+BUNDLE = "predictor.pt"  # the artifact every trained run logs (cg.train.artifacts.predictor_bundle)
+_FIELDS = {"state_dict": dict, "net": dict, "rooms": torch.Tensor, "room_names": list, "config": str}
 
 
-def encode_query(cfg, image: str | None, text: str | None) -> torch.Tensor:
+def download_bundle(run_id: str, tracking_uri: str, into: Path) -> Path:
+    """The run's ``predictor.pt``, downloaded into ``into``; a missing store, run or bundle is a UserError."""
+    import mlflow
+    from mlflow.exceptions import MlflowException
+    from mlflow.tracking import MlflowClient
+
+    from cg.tracking.store import sqlite_path
+
+    path = sqlite_path(tracking_uri)
+    if path is not None and not path.is_file():  # MLflow would create an empty store and find nothing
+        raise UserError(f"--tracking-uri {tracking_uri}: no such store ({path} does not exist)")
+    client = MlflowClient(tracking_uri)
+    try:
+        run = client.get_run(run_id)
+    except MlflowException:
+        raise UserError(f"--run {run_id}: no such run in {tracking_uri}") from None
+    if BUNDLE not in {item.path for item in client.list_artifacts(run_id)}:
+        method = run.data.params.get("method", "?")
+        raise UserError(f"--run {run_id}: the run (method={method}) has no {BUNDLE}; only trained runs save one")
+    return Path(mlflow.artifacts.download_artifacts(run_id=run_id, artifact_path=BUNDLE, dst_path=str(into),
+                                                    tracking_uri=tracking_uri))
+
+
+def load_bundle(path: Path) -> dict:
+    """A predictor bundle read as data (tensors and containers only) and checked field by field."""
+    bundle = load_tensors(path)
+    if not isinstance(bundle, dict):
+        raise UserError(f"{path}: holds a {type(bundle).__name__}, expected a predictor bundle (a dict)")
+    wrong = [f"{key} (expected {kind.__name__})" for key, kind in _FIELDS.items() if not isinstance(bundle.get(key), kind)]
+    if wrong:
+        raise UserError(f"{path}: not a predictor bundle: missing or wrong {', '.join(wrong)}")
+    objects, text = bundle.get("objects"), bundle.get("object_text")
+    if objects is not None and not (isinstance(text, torch.Tensor) and text.dim() == 2 and len(text) == len(objects)):
+        raise UserError(f"{path}: not a predictor bundle: object_text must hold one row per name in objects")
+    return bundle
+
+
+def known_text(bundle: dict, text: str) -> torch.Tensor | None:
+    """The stored ``(1, d)`` text embedding of a name among the run's objects, else None."""
+    name = "_".join(text.lower().split())
+    objects = bundle.get("objects") or []
+    return bundle["object_text"][objects.index(name)][None].float() if name in objects else None
+
+
+def encode_query(cfg: DictConfig, image: Path | None, text: str | None) -> torch.Tensor:
     """The query's CLIP features ``(1, d)``, encoded like the features the run was trained on."""
     from cg.features.encoders import load_encoder
     from cg.features.extract import encoder_spec
-    from cg.features.images import decode_rgb
+    from cg.features.images import UnreadableImage, decode_rgb
 
+    if image is not None:  # read before the (slow) model load: a typo fails at once
+        try:
+            picture = decode_rgb(image.read_bytes(), cfg.extract.max_pixels)
+        except (OSError, UnreadableImage) as error:
+            raise UserError(f"--image {image}: {error}") from None
     encoder = load_encoder(encoder_spec(cfg))
     if text is not None:
-        return encoder.encode_texts([text], list(cfg.extract.object_templates), batch_size=len(cfg.extract.object_templates))
-    picture = decode_rgb(Path(image).read_bytes(), cfg.extract.max_pixels)
+        templates = list(cfg.extract.object_templates)
+        return encoder.encode_texts([text], templates, batch_size=len(templates))
     return encoder.encode_images(encoder.preprocess(picture)[None])
 
 
-def rank_rooms(bundle: dict, query: torch.Tensor) -> list[dict]:
+def rank_rooms(bundle: dict, query: torch.Tensor, source: str) -> list[dict]:
     """``[{"room": ..., "score": ...}]`` for every room, best first."""
-    model = instantiate(bundle["net"])
-    model.load_state_dict(bundle["state_dict"])
+    model = build_encoder(bundle["net"], source)
+    try:
+        model.load_state_dict(bundle["state_dict"])
+    except RuntimeError as error:
+        raise UserError(f"{source}: the weights do not fit model.net ({str(error).splitlines()[0]})") from None
     scores = cosine_scores(embed_alone(model, query), bundle["rooms"])[0]
     order = torch.argsort(scores, descending=True, stable=True)
     return [{"room": bundle["room_names"][i], "score": round(float(scores[i]), 6)} for i in order.tolist()]
+
+
+def run_config(bundle: dict, weights: str | None, overrides: list[str]) -> DictConfig:
+    """The run's config with ``--weights`` and the ``arch.*``/``extract.*`` overrides applied."""
+    changes = [*overrides, *([f"arch.weights={weights}"] if weights else [])]
+    bad = [o for o in changes if "=" not in o or not o.split("=", 1)[0].startswith(("arch.", "extract."))]
+    if bad:
+        raise UserError(f"override {bad[0]!r}: expected arch.KEY=VALUE or extract.KEY=VALUE (the query's encoder)")
+    return OmegaConf.merge(OmegaConf.create(bundle["config"]), OmegaConf.from_dotlist(changes))
+
+
+def predict(args: argparse.Namespace) -> list[dict]:
+    with tempfile.TemporaryDirectory(prefix="cg-predict-") as tmp:
+        path = download_bundle(args.run, args.tracking_uri, Path(tmp)) if args.run else Path(args.checkpoint)
+        source = f"run {args.run}" if args.run else str(path)
+        bundle = load_bundle(path)
+    if args.text is not None and not args.text.strip():
+        raise UserError("--text '': expected the name of an object")
+    query = known_text(bundle, args.text) if args.text is not None else None
+    if query is None:
+        cfg = run_config(bundle, args.weights, args.overrides)
+        query = encode_query(cfg, Path(args.image) if args.image else None, args.text)
+    return rank_rooms(bundle, query, source)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m cg.predict", description=__doc__.splitlines()[0])
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--run", help="MLflow run id of a trained run")
-    source.add_argument("--checkpoint", help="a predictor.pt file (an artifact of every trained run)")
+    source.add_argument("--checkpoint", help=f"a {BUNDLE} file (an artifact of every trained run)")
     query = parser.add_mutually_exclusive_group(required=True)
     query.add_argument("--image", help="an image file of the object")
     query.add_argument("--text", help="the object's name")
+    parser.add_argument("--weights", help="a local open_clip state dict for the run's backbone (arch.weights)")
+    parser.add_argument("overrides", nargs="*", help="arch.KEY=VALUE / extract.KEY=VALUE for the query's encoder")
     parser.add_argument("--json", action="store_true", help="print a JSON list of {room, score}")
     parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
-    args = parser.parse_args(argv)
-    try:
-        bundle = load_bundle(args.run, args.checkpoint, args.tracking_uri)
-        ranked = rank_rooms(bundle, encode_query(OmegaConf.create(bundle["config"]), args.image, args.text))
-    except (FeatureError, OSError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        raise SystemExit(2) from err
+    args = parser.parse_intermixed_args(argv)
+    with reported():
+        ranked = predict(args)
     if args.json:
         print(json.dumps(ranked))
     else:

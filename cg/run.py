@@ -5,16 +5,20 @@ grouped under a parent run.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from cg.config import validate
+from cg.errors import is_user_error, reported
 from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
+from cg.tracking.callbacks import job_failed
 
 
 def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test") -> None:
@@ -31,20 +35,39 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (reported, never selected on:
     ``cg.sweep`` optimises ``best_val_mAP``, seen through ``context.on_metrics``)."""
     validate(cfg)
+    job = instantiate(cfg.method.prepare)(cfg)  # reads the data and builds the model: a bad value fails here
     hydra_cfg = HydraConfig.get()
     choices = {k: v for k, v in hydra_cfg.runtime.choices.items() if not k.startswith("hydra") and v is not None}
     command = " ".join(["python -m cg.run", *hydra_cfg.overrides.task])
     hydra_dir = Path(hydra_cfg.runtime.output_dir) / hydra_cfg.output_subdir if hydra_cfg.output_subdir else None
     with tracked_run(cfg, choices, command, hydra_dir, context) as tracker:
-        evaluation = instantiate(cfg.method.runner)(cfg, tracker)
+        evaluation = job(tracker)
         log_evaluation(tracker, evaluation)
     return evaluation.metrics["mAP"]
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
-def main(cfg: DictConfig) -> float:
-    return run(cfg)
+def main(cfg: DictConfig) -> float | None:
+    """One job. Bad input ends a single run in one line (exit 2); in a multirun it fails only its own job,
+    which the parent run records, and the multirun goes on."""
+    if HydraConfig.get().mode != RunMode.MULTIRUN:
+        with reported():
+            return run(cfg)
+    try:
+        return run(cfg)
+    except Exception as error:
+        if not is_user_error(error):
+            raise
+        job_failed(HydraConfig.get(), cfg.tracking, error)
+        return None
+
+
+def cli() -> None:
+    """``python -m cg.run``: a bad config value or command line ends in one line and exit code 2."""
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # errors reach ``reported`` instead of Hydra's own printer
+    with reported():
+        main()
 
 
 if __name__ == "__main__":
-    main()
+    cli()

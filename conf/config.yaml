@@ -22,6 +22,10 @@ seed: 0
 images: null  # an IRONA-style image folder (<object>/<image>.<ext>), shared by extraction and features=images
 
 hydra:
+  run:
+    dir: ${paths.output_dir}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: ${paths.output_dir}/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
   job:
     chdir: false
   callbacks:

@@ -10,7 +10,6 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
-import cg.config  # noqa: F401  (registers the schemas that conf/ extends)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

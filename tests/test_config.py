@@ -1,6 +1,6 @@
 """Every option of every config group composes, and the objects it names can be built."""
 import functools
-from pathlib import Path
+import re
 
 import pytest
 import torch
@@ -8,20 +8,22 @@ from hydra.errors import ConfigCompositionException
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from cg.config import validate
+from cg.config import ConfigError, validate
 from cg.graph.build import edge_spec
 from cg.train.loop import loss_function
 from tests.conftest import CONF, compose_config
 
-GROUPS = ["method", "encoder", "arch", "features", "protocol", "edges", "model", "loss", "sampling", "inference"]
+GROUPS = ["method", "encoder", "arch", "features", "protocol", "edges", "model", "loss", "sampling", "inference",
+          "train", "evaluate", "extract", "paths", "tracking"]
 OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
 
 
 @pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
 def test_every_option_composes(group, option, tmp_path):
     cfg = compose_config([f"{group}={option}"], tmp_path)
-    OmegaConf.to_container(cfg, resolve=True)  # every interpolation resolves
-    assert cfg.method.runner._target_
+    checked = validate(cfg)  # every interpolation resolves and every value fits its group's schema
+    assert getattr(checked, group) == OmegaConf.to_object(OmegaConf.merge(
+        OmegaConf.structured(type(getattr(checked, group))), OmegaConf.to_container(cfg[group], resolve=True)))
     if group == "model":
         instantiate(cfg.model.net)
     if group == "loss":
@@ -53,28 +55,39 @@ def test_a_misspelt_key_is_hydras_error(tmp_path):
 
 
 @pytest.mark.parametrize("override, message", [
-    ("sampling.k=abc", "sampling.k"),
-    ("loss.temperature=warm", "temperature"),
-    ("edges.spec.same_room.mode=3", None),
+    ("sampling.k=abc", "sampling.k='abc': expected an integer"),
+    ("loss.temperature=warm", "loss.temperature='warm': expected a number"),
+    ("train.deterministic=maybe", "train.deterministic='maybe': expected true or false"),
+    ("arch.pretrained=[1]", "arch.pretrained=[1]: expected a string or null"),
+    ("+sampling.kk=3", "sampling.kk: not a key of this config group"),
+    ("edges.spec.same_room.mode=3", "same_room.mode must be one of"),
 ])
-def test_a_wrong_type_fails_at_composition(override, message, tmp_path):
-    if message is None:  # a value of the right type but not one of the modes fails in the dataclass check
-        cfg = compose_config([override], tmp_path)
-        with pytest.raises(ValueError, match="mode"):
-            edge_spec(cfg.edges)
-        return
-    with pytest.raises(ConfigCompositionException, match=message):
-        compose_config([override], tmp_path)
+def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tmp_path):
+    cfg = compose_config([override], tmp_path)  # composes: option files carry no schema of their own
+    with pytest.raises(ValueError, match=re.escape(message)):
+        validate(cfg)
 
 
 @pytest.mark.parametrize("override, message", [
-    ("sampling.k=0", "sampling.k=0: expected a value > 0"),
+    ("sampling.k=0", "sampling.k=0: expected a finite value > 0"),
     ("loss.temperature=-1", "loss.temperature=-1.0"),
     ("train.epochs=0", "train.epochs"),
     ("edges.negative_weights=flip", "edges.negative_weights"),
     ("sampling=hard_negative sampling.pool=3", "sampling.pool=3"),
+    ("train.lr=inf", "train.lr=inf: expected a finite number"),
+    ("train.lr=nan", "train.lr=nan: expected a finite number"),
+    ("loss.margin=-inf", "loss.margin=-inf: expected a finite number"),
+    ("evaluate.ties=bogus", "evaluate.ties='bogus': expected one of expected, pessimistic, optimistic, index"),
+    ("model.init=bogus", "model.init='bogus': expected one of null, released"),
+    ("inference.query=image", "inference.query='image': expected one of nodes, text"),
+    ("images=/nonexistent/irona", "images='/nonexistent/irona': expected an existing image folder"),
+    ("arch.weights=/nonexistent.pt", "arch.weights='/nonexistent.pt': expected an existing weights file"),
+    ("protocol.split.folds=2", "protocol.split.folds=2: expected an integer >= 3"),
+    ("protocol.split.folds=5 protocol.split.fold=5", "protocol.split.fold=5: expected 0 <= fold < folds=5"),
+    ("seed=-1", "seed=-1: expected an integer >= 0"),
+    ("tracking.experiment=''", "tracking.experiment='': expected an experiment name"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)
-    with pytest.raises(ValueError, match=message.replace(".", r"\.")):
+    with pytest.raises(ConfigError, match=re.escape(message)):
         validate(cfg)

@@ -4,23 +4,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cg.data.errors import DataError
 from cg.data.fetch import fetch, verify
 from cg.data.manifest import load_manifest
 from cg.data.paths import CACHE_ENV, SOURCE_ENV, cache_dir, cached_path
+from cg.errors import reported
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (1 with the DataError message on failure)."""
+    """Run the CLI; returns 0, or exits 2 after printing the DataError in one line."""
     args = _parser().parse_args(argv)
-    try:
+    with reported():
         if args.command == "fetch":
             _fetch(args)
         else:
             _verify(args)
-    except DataError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 1
     return 0
 
 

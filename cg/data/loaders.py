@@ -22,7 +22,7 @@ import torch
 from cg.data.errors import DataError
 from cg.data.fetch import require
 from cg.data.manifest import load_manifest
-from cg.data.safe_pickle import load_pickled_npy
+from cg.data.safe_pickle import load_pickled_npy, load_tensors
 
 EMBEDDING_NAMES = ("clip_ViT-H_14", "clip_RN50", "clip_convnext_base", "roberta", "glove")
 OBJECTS_FILE = "clipgraphs/objects.txt"
@@ -106,7 +106,7 @@ def text_embeddings(name: str) -> tuple[torch.Tensor, torch.Tensor]:
 
 def released_checkpoint() -> dict[str, torch.Tensor]:
     """The released GCN state dict (``model2.pth``: ViT-H/14 input, 1024 -> 128), on CPU."""
-    state = torch.load(require(CHECKPOINT_FILE), map_location="cpu", weights_only=True)
+    state = load_tensors(require(CHECKPOINT_FILE))
     if not isinstance(state, Mapping) or not all(
         isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
     ):
@@ -154,7 +154,7 @@ def _name_list(rel_path: str) -> list[str]:
 
 
 def _matrix(rel_path: str, rows: int) -> torch.Tensor:
-    tensor = torch.load(require(rel_path), map_location="cpu", weights_only=True)
+    tensor = load_tensors(require(rel_path))
     if not isinstance(tensor, torch.Tensor) or tensor.ndim != 2 or tensor.shape[0] != rows:
         found = tuple(tensor.shape) if isinstance(tensor, torch.Tensor) else type(tensor).__name__
         raise DataError(f"{rel_path}: expected a ({rows}, d) tensor, found {found}")

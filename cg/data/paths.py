@@ -20,9 +20,13 @@ URL_SCHEMES = ("http", "https", "file")
 
 
 def cache_dir(dest: str | Path | None = None) -> Path:
-    """The cache root (not created here)."""
+    """The cache root (not created here); DataError if it names a file."""
     chosen = dest if dest is not None else os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "cg" / "data"
-    return Path(chosen).expanduser().absolute()
+    root = Path(chosen).expanduser().absolute()
+    if root.exists() and not root.is_dir():
+        where = "--dest" if dest is not None else CACHE_ENV if os.environ.get(CACHE_ENV) else "the default cache"
+        raise DataError(f"{where} {root}: is a file, expected a folder for the data cache")
+    return root
 
 
 def cached_path(entry: ManifestEntry, dest: str | Path | None = None) -> Path:

@@ -33,14 +33,34 @@ def _storage_from_bytes(data: bytes) -> torch.storage.TypedStorage:
     try:
         storage = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as error:
-        # torch's message is long and suggests weights_only=False; keep only the refused global.
-        lines = str(error).splitlines()
-        detail = next((line.strip() for line in lines if "WeightsUnpickler error" in line), lines[0] if lines else "")
-        summary = detail.split(". ")[0]
-        raise pickle.UnpicklingError(f"torch storage refused by torch.load(weights_only=True): {summary}") from None
+        raise pickle.UnpicklingError(f"torch storage refused by torch.load(weights_only=True): {refusal(error)}") from None
     if not isinstance(storage, torch.storage.TypedStorage):
         raise pickle.UnpicklingError(f"torch storage bytes held a {type(storage).__name__}, expected a storage")
     return storage
+
+
+def refusal(error: pickle.UnpicklingError) -> str:
+    """What ``torch.load(weights_only=True)`` refused, in a few words: torch's message wraps it in advice
+    that ends by suggesting ``weights_only=False``, which would run whatever the file names."""
+    boilerplate = ("Weights only load failed", "Re-running", "Please file an issue", "Check the documentation",
+                   "In PyTorch")
+    lines = [line.strip().removeprefix("WeightsUnpickler error:").strip() for line in str(error).splitlines()]
+    detail = [line for line in lines if line and not line.startswith(boilerplate)]
+    return "; ".join(detail) or "not a weights-only file"
+
+
+def load_tensors(path: str | Path) -> Any:
+    """``torch.load(path, weights_only=True)`` on the CPU: tensors and plain containers, nothing that runs.
+
+    Raises DataError naming the file: for a file that needs more than that, what was refused."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        raise DataError(f"{path}: refused to load ({refusal(error)}): only tensors and plain containers are "
+                        "read from a file, since anything else would run code it names") from None
+    except (RuntimeError, EOFError, ValueError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise DataError(f"{path}: not a torch file ({first})") from None
 
 
 def _rebuild_tensor(

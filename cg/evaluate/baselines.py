@@ -1,11 +1,12 @@
 """Fixed object-room scores that need no training: the paper's Table I, Table V's GPT-3 row, Housekeep's matrices.
 
 Each score source is built by Hydra from ``conf/encoder/<name>.yaml`` and returns a ``ScoreTable``;
-``run_baseline`` evaluates it against the released ground truth through the same path as every
+``prepare_baseline`` evaluates it against the released ground truth through the same path as every
 trained model.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +75,8 @@ def evaluate_table(table: ScoreTable, ties: str) -> Evaluation:
     return evaluate(table.scores, truth, table.objects, data.rooms(), ties, table.notes)
 
 
-def run_baseline(cfg: DictConfig, tracker) -> Evaluation:
-    """``method=baseline``: score with ``cfg.encoder.source`` and evaluate; nothing is trained."""
-    return evaluate_table(instantiate(cfg.encoder.source)(), cfg.evaluate.ties)
+def prepare_baseline(cfg: DictConfig) -> Callable[[object], Evaluation]:
+    """``method=baseline``: the scores of ``cfg.encoder.source`` (read before the run exists), evaluated in
+    the run; nothing is trained."""
+    table = instantiate(cfg.encoder.source)()
+    return lambda tracker: evaluate_table(table, cfg.evaluate.ties)

@@ -1,4 +1,4 @@
-"""CLI of cg.features; any FeatureError prints one line and exits 2.
+"""CLI of cg.features; bad input (a FeatureError, a config error) prints one line and exits 2.
 
   python -m cg.features synth --out DIR [--objects N] [--images-per-object M] [--seed S] [--size PX]
                               [--names-from-data]
@@ -11,24 +11,22 @@ import argparse
 import logging
 import sys
 
+from cg.errors import reported
 from cg.features.errors import FeatureError
 
 GENERIC_OBJECTS = 5  # objects a synthetic tree gets when neither --objects nor --names-from-data is given
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one subcommand; return the exit code (0, or 2 after a one-line error)."""
+    """Run one subcommand; returns 0, or exits 2 after a one-line error."""
     parser = _parser()
     args, overrides = parser.parse_known_args(argv)
     if overrides and args.command == "synth":
         parser.error(f"unrecognized arguments: {' '.join(overrides)}")
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("cg").setLevel(logging.INFO)  # open_clip logs every build step at INFO on the root logger
-    try:
+    with reported():
         args.run(args, overrides)
-    except FeatureError as err:
-        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)  # one line, even for wrapped messages
-        return 2
     return 0
 
 

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from contextlib import AbstractContextManager, nullcontext
+import socket
+from collections.abc import Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -11,7 +13,10 @@ from typing import Any, Callable
 import open_clip
 import torch
 import torch.nn.functional as F
+from huggingface_hub import constants as hub_constants
 
+from cg.data.errors import DataError
+from cg.data.safe_pickle import load_tensors
 from cg.features.errors import FeatureError
 from cg.features.store import store_stem
 
@@ -20,6 +25,7 @@ log = logging.getLogger(__name__)
 PRECISIONS = ("auto", "fp32", "fp16", "bf16")
 AUTOCAST_DTYPES = {"fp16": torch.float16, "bf16": torch.bfloat16}
 NAME_OVERRIDES = {"childs_room": "child's room"}  # names whose plain underscore-to-space form reads wrong
+HUB_HOST = "huggingface.co"  # where open_clip's tags download their weights from
 SCHEMAS = ("hf-hub:", "local-dir:")  # open_clip model names that are not in its built-in list
 _HUB_HINT = ("a tag needs the hub (open_clip downloads its weights from Hugging Face); without network "
              "pass arch.weights=/path/to/file (an open_clip state dict) instead")
@@ -171,12 +177,15 @@ def quick_gelu(model: str, tag: str | None) -> bool:
 def _create(model: str, pretrained: str | None, image_size: int | None, seed: int,
             gelu: bool) -> tuple[torch.nn.Module, Any]:
     # A private RNG keeps a random init reproducible without reseeding the caller's generator.
-    with torch.random.fork_rng(devices=[]):
+    with torch.random.fork_rng(devices=[]), _cache_only_when_offline(pretrained) as offline:
         torch.manual_seed(seed)
         try:
             built, _, preprocess = open_clip.create_model_and_transforms(
                 model, pretrained=pretrained, force_image_size=image_size, force_quick_gelu=gelu)
         except (RuntimeError, OSError, ValueError) as err:
+            if offline:
+                raise FeatureError(f"arch.pretrained={pretrained!r} for {model}: the weights are not in the local "
+                                   f"cache and the model hub ({HUB_HOST}) cannot be reached; {_HUB_HINT}") from None
             if pretrained:
                 raise FeatureError(f"arch.pretrained={pretrained!r} for {model}: could not load ({err}); "
                                    f"{_HUB_HINT}") from err
@@ -184,14 +193,37 @@ def _create(model: str, pretrained: str | None, image_size: int | None, seed: in
     return built, preprocess
 
 
+@contextmanager
+def _cache_only_when_offline(pretrained: str | None) -> Iterator[bool]:
+    """Yields whether the hub is out of reach; then weights come from the local cache only, at once
+    (open_clip would otherwise retry the download for over a minute)."""
+    if not pretrained or _reachable(HUB_HOST):
+        yield False
+        return
+    before = hub_constants.HF_HUB_OFFLINE
+    hub_constants.HF_HUB_OFFLINE = True  # read by huggingface_hub at every call, not only at import
+    try:
+        yield True
+    finally:
+        hub_constants.HF_HUB_OFFLINE = before
+
+
+def _reachable(host: str, timeout: float = 3.0) -> bool:
+    try:
+        socket.create_connection((host, 443), timeout=timeout).close()
+    except OSError:
+        return False
+    return True
+
+
 def load_weights_file(model: torch.nn.Module, path: Path) -> None:
     """Load a state dict saved with torch.save into ``model``, refusing anything but tensors (no code runs)."""
     if not path.is_file():
         raise FeatureError(f"arch.weights={path}: no such file")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch.load raises many types for bad or unsafe files
-        raise FeatureError(f"arch.weights={path}: not a tensors-only state dict ({type(err).__name__}: {err})") from err
+        state = load_tensors(path)
+    except DataError as err:
+        raise FeatureError(f"arch.weights={err}") from None
     if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
         state = state["state_dict"]  # open_clip training checkpoints wrap the weights
     if not isinstance(state, dict) or not all(isinstance(key, str) for key in state):

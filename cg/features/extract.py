@@ -13,13 +13,11 @@ from pathlib import Path
 from typing import Any, Callable
 
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.errors import HydraException
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from tqdm import tqdm
 
-import cg
+from cg.config import compose, validate
 from cg.features.cache import FeatureCache
 from cg.features.encoders import ClipEncoder, EncoderSpec, load_encoder, weights_id
 from cg.features.errors import FeatureError
@@ -27,8 +25,6 @@ from cg.features.images import ImageEntry, UnreadableImage, decode_rgb, discover
 from cg.features.store import ImageFeatures, store_stem, write_store
 
 log = logging.getLogger(__name__)
-
-CONF_DIR = Path(cg.__file__).resolve().parents[1] / "conf"
 
 
 @dataclass
@@ -60,14 +56,10 @@ class _Prepared:
 
 
 def compose_config(overrides: list[str]) -> DictConfig:
-    """``conf/config.yaml`` composed with Hydra overrides such as ``arch=rn50 images=/data/irona``."""
-    try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            return compose("config", overrides=list(overrides))
-    except (HydraException, ValueError) as err:
-        # Hydra appends its config search path on further lines; the first line says what is wrong.
-        first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise FeatureError(f"config {CONF_DIR}/config.yaml with {list(overrides)}: {first_line}") from err
+    """``conf/config.yaml`` composed with Hydra overrides such as ``arch=rn50 images=/data/irona``, checked."""
+    cfg = compose(overrides)
+    validate(cfg)
+    return cfg
 
 
 def encoder_spec(cfg: DictConfig) -> EncoderSpec:

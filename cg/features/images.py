@@ -23,6 +23,7 @@ import csv
 import hashlib
 import io
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
@@ -150,7 +151,11 @@ def decode_rgb(data: bytes, max_pixels: int | None = None) -> Image.Image:
             rgb.thumbnail(target)
         return rgb
     except _DECODE_ERRORS as err:
-        raise UnreadableImage(f"{type(err).__name__}: {err}") from err
+        # Pillow names the buffer it read ("<_io.BytesIO object at 0x...>"); callers name the file itself
+        raise UnreadableImage(f"{type(err).__name__}: {_BUFFER.sub('the file', str(err))}") from err
+
+
+_BUFFER = re.compile(r"<_io\.BytesIO object at 0x[0-9a-fA-F]+>")
 
 
 def _fit(size: tuple[int, int], limit: int) -> tuple[int, int]:

@@ -35,6 +35,25 @@ class NodeFeatures:
     def nodes_per_object(self) -> torch.Tensor:
         return torch.bincount(self.node_object, minlength=len(self.objects))
 
+    def checked(self, dim: int) -> NodeFeatures:
+        """Self, once every table is ``dim`` wide, finite, and free of all-zero rows (a zero vector has no
+        direction: its cosine to every room is 0, so it trains and ranks nothing); else a FeatureError."""
+        from cg.features.errors import FeatureError
+
+        for name, table, names in (("node", self.x, [self.objects[i] for i in self.node_object]),
+                                   ("room", self.rooms, self.room_names),
+                                   ("object text", self.object_text, self.objects)):
+            if table.dim() != 2 or table.shape[1] != dim:
+                raise FeatureError(f"{self.description}: {name} features are {tuple(table.shape)}, expected "
+                                   f"{dim} wide (arch.dim={dim}); is the store for another arch?")
+            bad = {"NaN or infinite": ~torch.isfinite(table).all(dim=1), "all-zero": (table == 0).all(dim=1)}
+            for what, rows in bad.items():
+                if rows.any():
+                    first = [names[i] for i in torch.nonzero(rows).flatten()[:3].tolist()]
+                    raise FeatureError(f"{self.description}: {int(rows.sum())} {name} rows are {what} "
+                                       f"(first: {', '.join(first)}); expected finite, non-zero features")
+        return self
+
 
 @dataclass
 class ReleasedText:

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
+from cg.errors import ConfigError
+
 ETYPE_NAMES = ("self", "same_object", "same_room", "correct_room", "wrong_room")
 SAME_ROOM_MODES = ("uniform_random", "constant")
 NEGATIVE_POLICIES = ("clamp", "abs", "drop", "error")
@@ -253,7 +255,8 @@ def resolve_negative_weights(table: EdgeTable, policy: str) -> EdgeTable:
         raise ValueError(f"policy must be one of {NEGATIVE_POLICIES}, got {policy!r}")
     negative = table.weight < 0
     if policy == "error" and negative.any():
-        raise ValueError(f"{int(negative.sum())} negative edge weights by type: {_per_type(negative, table.etype)}")
+        raise ConfigError(f"edges.negative_weights=error: the graph has {int(negative.sum())} negative edge weights "
+                          f"(by type: {_per_type(negative, table.etype)}); expected none, or choose clamp, abs or drop")
     if policy == "drop":
         return table.subset(~negative)
     if policy == "clamp":

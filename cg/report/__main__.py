@@ -1,4 +1,4 @@
-"""``python -m cg.report [--out reports]``: rebuild the Markdown reports (and sweep figures) from MLflow alone."""
+"""``python -m cg.report [--out DIR]``: rebuild the Markdown reports (and sweep figures) from MLflow alone."""
 from __future__ import annotations
 
 import argparse
@@ -8,46 +8,66 @@ from pathlib import Path
 
 import yaml
 
+from cg.errors import UserError, reported
+from cg.outputs import OUTPUT_ENV, output_root
 from cg.report import ablations, baselines, comparison, images, index, significance, sweeps, unseen
 from cg.report.defaults import paper_defaults
 from cg.report.page import Inputs, Page, render
-from cg.report.runs import ParentRun, load_runs, parent_runs, split_sweeps
+from cg.report.runs import load_runs, parent_runs, split_sweeps, unfinished
+from cg.tracking.store import open_store
+
+MANIFEST = ".cg-report"  # the names of the files the last run wrote into its --out folder
 
 BUILDERS = (baselines.build, images.build, comparison.build, unseen.build, ablations.build, sweeps.build,
             significance.build)
 
 
 def inputs(tracking_uri: str, experiment: str) -> Inputs:
+    open_store(tracking_uri, experiment, create=False)  # ends the runs of dead processes before they are counted
     runs = load_runs(tracking_uri, experiment)
     plain, trials = split_sweeps(runs)
     paper = yaml.safe_load(resources.files("cg.report").joinpath("paper.yaml").read_text())
-    return Inputs(plain, trials, parent_runs(runs), paper, paper_defaults())
+    return Inputs(plain, trials, parent_runs(runs), paper, paper_defaults(), unfinished(tracking_uri, experiment))
 
 
-def write(out: Path, pages: list[Page], parents: dict[str, ParentRun]) -> None:
+def write(out: Path, pages: list[Page], given: Inputs) -> None:
+    """Write the pages, their figures and the index; files this command wrote before and no longer writes
+    (a figure of a study gone from the store) are removed, and nothing else in ``out`` is touched."""
+    files = {name: data for page in pages for name, data in page.figures.items()}
+    files.update({page.name: render(page, given.parents, given.unfinished).encode() for page in pages})
+    files["README.md"] = index.build(pages, given.unfinished).encode()
+    written_before = _manifest(out)
+    foreign = sorted(name for name in files if (out / name).exists() and name not in written_before)
+    if foreign:
+        raise UserError(f"--out {out}: {', '.join(foreign)} already exist and were not written by cg.report; "
+                        "expected a new folder or one that cg.report wrote")
     out.mkdir(parents=True, exist_ok=True)
-    figures = {name: data for page in pages for name, data in page.figures.items()}
-    for stale in sorted(out.glob("sweep_*.png")):  # a figure of a study no longer in the store would mislead
-        if stale.name not in figures:
-            stale.unlink()
-    for name, data in sorted(figures.items()):
+    for stale in sorted(written_before - set(files)):
+        (out / stale).unlink(missing_ok=True)
+    for name, data in sorted(files.items()):
         (out / name).write_bytes(data)
-    for page in pages:
-        (out / page.name).write_text(render(page, parents))
-        print(f"wrote {out / page.name}")
-    (out / "README.md").write_text(index.build(pages))
-    print(f"wrote {out / 'README.md'}")
+        print(f"wrote {out / name}")
+    (out / MANIFEST).write_text("".join(f"{name}\n" for name in sorted(files)))
+
+
+def _manifest(out: Path) -> set[str]:
+    """The files the last ``cg.report`` wrote into ``out`` (plain names, nothing outside ``out``)."""
+    path = out / MANIFEST
+    names = path.read_text().split() if path.is_file() else []
+    return {name for name in names if Path(name).name == name and not name.startswith(".")}
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m cg.report", description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("reports"))
+    parser.add_argument("--out", type=Path, default=output_root() / "reports",
+                        help=f"folder to write (default: ${OUTPUT_ENV} or outputs, then /reports)")
     parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
     parser.add_argument("--experiment", default="clipgraphs")
     args = parser.parse_args(argv)
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # one bar per artifact read drowns the output
-    given = inputs(args.tracking_uri, args.experiment)
-    write(args.out, [build(given) for build in BUILDERS], given.parents)
+    with reported():
+        given = inputs(args.tracking_uri, args.experiment)
+        write(args.out, [build(given) for build in BUILDERS], given)
 
 
 if __name__ == "__main__":

@@ -8,26 +8,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-from hydra.initialize import get_gh_backup, restore_gh_from_backup
 
-import cg.config  # noqa: F401  (registers the schemas that conf/ extends)
+from cg.config import CONF, compose
 
-CONF = Path(__file__).resolve().parents[2] / "conf"
 GROUPS = ("method", "arch", "features", "protocol", "inference", "edges", "model", "loss", "sampling")
 NUMBERS = ("loss.temperature", "sampling.k")
 
 
 def paper_defaults(conf: Path = CONF) -> dict[str, object]:
     """``{"method": "clipgraphs", ..., "loss.temperature": <float>, "sampling.k": <int>}`` of the default config."""
-    backup = get_gh_backup()  # a caller's Hydra (a test, an app) is put back as it was
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-            cfg = compose("config", return_hydra_config=True)
-    finally:
-        restore_gh_from_backup(backup)
+    cfg = compose([], with_hydra=True, conf=conf)
     choices = cfg.hydra.runtime.choices
     values = {group: choices[group] for group in GROUPS}
     for key in NUMBERS:

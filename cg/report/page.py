@@ -18,6 +18,7 @@ class Inputs:
     parents: dict[str, ParentRun]  # parent run id -> its command (a multirun's full ``-m`` line) and times
     paper: dict  # paper.yaml
     defaults: dict[str, object]  # the paper setting: group choices, loss.temperature, sampling.k
+    unfinished: dict[str, int] = field(default_factory=dict)  # runs left out, by why (cg.report.runs.unfinished)
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,17 @@ def used_runs(frames: list[pd.DataFrame | pd.Series | None]) -> pd.DataFrame:
     return runs.sort_values(["start_time", "run_id"]).reset_index(drop=True)
 
 
-def render(page: Page, parents: dict[str, ParentRun]) -> str:
-    """The page's Markdown: title, provenance of its runs, its sections, the missing cells."""
-    parts = [f"# {page.title}\n", provenance(page.used, parents), *page.sections, missing_section(page.missing)]
-    return "\n".join(parts)
+def render(page: Page, parents: dict[str, ParentRun], unfinished: dict[str, int] | None = None) -> str:
+    """The page's Markdown: title, provenance of its runs (and the unfinished ones left out), its sections,
+    the missing cells."""
+    parts = [f"# {page.title}\n", provenance(page.used, parents), skipped_line(unfinished or {}),
+             *page.sections, missing_section(page.missing)]
+    return "\n".join(part for part in parts if part)
+
+
+def skipped_line(unfinished: dict[str, int]) -> str:
+    """``Left out: 3 runs that did not finish (2 process died, 1 failed).`` or nothing."""
+    if not unfinished:
+        return ""
+    reasons = ", ".join(f"{n} {why}" for why, n in unfinished.items())
+    return f"Left out: {sum(unfinished.values())} runs of the store that did not finish ({reasons}).\n"

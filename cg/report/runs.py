@@ -8,6 +8,8 @@ import pandas as pd
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
+from cg.tracking.liveness import FAILURE_TAG
+
 METRICS = ("mAP", "hit1", "hit3", "hit5", "mrr")
 ROLES = ("job", "trial")  # cg.role of a run that evaluates something (a sweep trial is "trial")
 STUDY = "params.sweep.study"  # set on every trial of a sweep study
@@ -26,6 +28,26 @@ def load_runs(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES
     if not found:
         return pd.DataFrame()
     return pd.concat(found).sort_values(["start_time", "run_id"]).reset_index(drop=True)
+
+
+def unfinished(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES) -> dict[str, int]:
+    """How many runs of ``roles`` the reports leave out, by why: ``{"process died": n, "failed": n,
+    "stopped": n, "running": n}`` (only the non-zero ones). A run whose process died is FAILED with the
+    ``cg.failure`` tag; stopped runs are KILLED (a pruned sweep trial, an interrupted run)."""
+    client = MlflowClient(tracking_uri)
+    found = client.get_experiment_by_name(experiment)
+    if found is None:
+        return {}
+    counts = {"process died": 0, "failed": 0, "stopped": 0, "running": 0}
+    for run in client.search_runs([found.experiment_id], "attributes.status != 'FINISHED'", max_results=50000):
+        if run.data.tags.get("cg.role") not in roles:
+            continue
+        status = run.info.status
+        if status == "FAILED":
+            counts["process died" if FAILURE_TAG in run.data.tags else "failed"] += 1
+        else:
+            counts["stopped" if status == "KILLED" else "running"] += 1
+    return {why: n for why, n in counts.items() if n}
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from cg.errors import ConfigError
 from cg.sampling.base import Batch, Sampler, distinct_below, random_subset
 
 
@@ -32,8 +33,9 @@ class RoomAnchorSampler(Sampler):
         self._eligible = torch.nonzero(self._counts > 0).flatten()
         outside = len(self.train_nodes) - self._counts[self._eligible]
         if (outside < self.k).any():
-            short = {int(r): int(o) for r, o in zip(self._eligible, outside) if o < self.k}
-            raise ValueError(f"k={self.k} negatives, but these rooms have fewer training nodes outside them: {short}")
+            fewest = int(outside.argmin())
+            raise ConfigError(f"sampling.k={self.k}: expected at most {int(outside[fewest])}, the training nodes "
+                              f"outside room {int(self._eligible[fewest])} (the fewest of any anchor room)")
 
     def _anchor_and_positive(self, generator: torch.Generator) -> tuple[Tensor, Tensor]:
         """Anchor rooms ``(B,)`` (room index) and positives ``(B,)`` (training index)."""
@@ -79,7 +81,7 @@ class HardNegativeSampler(RoomAnchorSampler):
         """Arguments as :class:`Sampler`, plus the candidate ``pool`` size."""
         super().__init__(*args, **kwargs)
         if pool < self.k:
-            raise ValueError(f"pool ({pool}) must be >= k ({self.k})")
+            raise ConfigError(f"sampling.pool={pool}: expected >= sampling.k={self.k}")
         self.pool = pool
 
     @torch.no_grad()
@@ -106,7 +108,8 @@ class ObjectAnchorSampler(Sampler):
         """Arguments as :class:`Sampler`."""
         super().__init__(*args, **kwargs)
         if self.k > self.n_rooms - 1:
-            raise ValueError(f"k={self.k} negative rooms, but only {self.n_rooms - 1} rooms differ from the GT room")
+            raise ConfigError(f"sampling.k={self.k}: expected at most {self.n_rooms - 1} negative rooms (the rooms other "
+                              "than an object's own)")
 
     def sample(self, generator: torch.Generator, embeddings: Tensor | None = None) -> Batch:
         """Draw ``batch_size`` samples; ``embeddings`` is unused here."""

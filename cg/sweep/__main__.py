@@ -11,10 +11,9 @@ from pathlib import Path
 
 import optuna
 
-from cg.sweep.compose import CONF
-from cg.sweep.spec import SweepSpecError, load_spec
+from cg.sweep.spec import load_spec
+from cg.errors import reported
 from cg.sweep.study import SweepOptions, run_study
-from cg.sweep.trial import SweepError
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -25,7 +24,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--storage", help="Optuna storage URL shared by workers (default: sqlite in --dir)")
     parser.add_argument("--study-name", help="default: the file's name")
     parser.add_argument("--dir", type=Path, help="study folder: storage, trial outputs (default: outputs/sweeps/NAME)")
-    parser.add_argument("--best-dir", type=Path, default=CONF / "experiment", help="where best_NAME.yaml goes")
+    parser.add_argument("--export", action="store_true",
+                        help="also write the best config to conf/experiment/best_NAME.yaml (a tracked file)")
     return parser.parse_intermixed_args(argv)  # overrides may come before or after the options
 
 
@@ -35,12 +35,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --n-trials {args.n_trials}: expected >= 0", file=sys.stderr)
         return 2
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # one progress line per trial is printed instead
-    options = SweepOptions(args.n_trials, args.storage, args.study_name, tuple(args.overrides), args.dir, args.best_dir)
-    try:
+    options = SweepOptions(args.n_trials, args.storage, args.study_name, tuple(args.overrides), args.dir, args.export)
+    with reported():
         result = run_study(load_spec(args.spec), options)
-    except (SweepSpecError, SweepError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
     if result.best is None:
         print(f"no finished trial in study {result.study.study_name} yet")
         return 0

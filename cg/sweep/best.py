@@ -33,12 +33,21 @@ def experiment_config(overrides: list[str]) -> dict:
     return {"defaults": defaults, **body} if defaults else body
 
 
-def write_best(directory: Path, study: str, spec: SweepSpec, base: tuple[str, ...], trial: FrozenTrial) -> Path:
-    """Write ``<directory>/best_<study>.yaml`` (atomically: several workers may finish together)."""
+def rerun_command(study: str, search_path: Path | None = None) -> str:
+    """How to rerun the best trial: from ``conf/experiment/``, or from an extra config folder holding
+    ``experiment/best_<study>.yaml``."""
+    extra = f"'hydra.searchpath=[file://{search_path}]' " if search_path else ""
+    return f"python -m cg.run {extra}+experiment=best_{study}"
+
+
+def write_best(directory: Path, study: str, spec: SweepSpec, base: tuple[str, ...], trial: FrozenTrial,
+               search_path: Path | None = None) -> Path:
+    """Write ``<directory>/best_<study>.yaml`` (atomically: several workers may finish together);
+    ``search_path`` is the config folder it is found from, when that is not ``conf/``."""
     overrides = best_overrides(spec, base, trial)
     header = (f"# @package _global_\n"
               f"# Best trial {trial.number} of sweep {study} ({spec.objective} {trial.value:.4f}) from {spec.path}.\n"
-              f"# Rerun: python -m cg.run +experiment=best_{study}\n"
+              f"# Rerun: {rerun_command(study, search_path)}\n"
               f"# Overrides: {' '.join(overrides)}\n")
     path = Path(directory) / f"best_{study}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)

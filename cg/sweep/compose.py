@@ -5,17 +5,13 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
-import cg.config  # noqa: F401  (registers the schemas that conf/ extends)
-from cg.config import validate
+from cg.config import compose, validate
+from cg.errors import one_line
 from cg.sweep.spec import ParamSpec, SweepSpec, SweepSpecError
-
-CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
 def override(key: str, value: object) -> str:
@@ -27,9 +23,7 @@ def override(key: str, value: object) -> str:
 
 def compose_full(overrides: list[str]) -> DictConfig:
     """The project's config with ``overrides``, the ``hydra`` node included."""
-    GlobalHydra.instance().clear()  # compose may follow other Hydra use in this process (tests, a parent app)
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose("config", overrides=overrides, return_hydra_config=True)
+    return compose(overrides, with_hydra=True)
 
 
 def task_config(full: DictConfig) -> DictConfig:
@@ -83,14 +77,5 @@ def _compose_checked(spec: SweepSpec, where: str, overrides: list[str], param: P
         OmegaConf.to_container(task, resolve=True)
     except (HydraException, ValueError, TypeError) as error:
         value = overrides[-1] if param is not None else list(spec.overrides)
-        raise SweepSpecError(f"{spec.path}: {where}: {_describe(error)} (got {value!r})") from error
+        raise SweepSpecError(f"{spec.path}: {where}: {one_line(error)} (got {value!r})") from error
     return full
-
-
-def _describe(error: BaseException) -> str:
-    """The first line of the error and of each cause: Hydra's own message often leaves the reason to its cause."""
-    lines = []
-    while error is not None:
-        lines.append(str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__)
-        error = error.__cause__
-    return ": ".join(lines)

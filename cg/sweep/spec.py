@@ -25,11 +25,13 @@ import yaml
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import OverrideParseException
 
+from cg.errors import UserError
+
 OBJECTIVE_PREFIX = "best_val_"  # what the pipeline logs once per run about its validation split
 PRUNE_METRIC = "val_mAP"  # logged at every evaluation, with the epoch as the step: the pruner's input
 
 
-class SweepSpecError(ValueError):
+class SweepSpecError(UserError, ValueError):
     """A search-space file that cannot be used; the message names the file, the field and the value."""
 
 

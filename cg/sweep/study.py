@@ -3,6 +3,7 @@ write the best trial's config."""
 from __future__ import annotations
 
 import fcntl
+import re
 import sys
 import time
 import warnings
@@ -18,13 +19,16 @@ from optuna.storages import RetryHeartbeatStaleTrialCallback
 from optuna.study import Study
 from optuna.trial import FrozenTrial, TrialState
 
+from cg.config import CONF
+from cg.outputs import output_root
 from cg.sweep.best import write_best
-from cg.sweep.compose import CONF, check_space
+from cg.sweep.compose import check_space
 from cg.sweep.parent import Tracking
 from cg.sweep.search import make_pruner, make_sampler, make_storage
 from cg.sweep.spec import SweepSpec, SweepSpecError
 from cg.sweep.trial import COUNTED, Objective, Surplus, SweepError
 
+STUDY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 MAX_FAILED_IN_A_ROW = 5  # trials that raise (e.g. a diverged loss) are resampled, but not forever
 
 
@@ -37,7 +41,7 @@ class SweepOptions:
     study_name: str | None = None
     overrides: tuple[str, ...] = ()  # Hydra overrides after the file's fixed ones
     directory: Path | None = None  # the study folder; None: outputs/sweeps/<study>
-    best_dir: Path = CONF / "experiment"
+    export: bool = False  # also write the best config into conf/experiment/ (a tracked file)
 
 
 @dataclass(frozen=True)
@@ -51,11 +55,14 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
     """Run ``spec``'s study until it holds ``n_trials`` finished + pruned trials (those of earlier or
     concurrent processes included)."""
     name = options.study_name or spec.name
+    if not STUDY_NAME.fullmatch(name):
+        raise SweepSpecError(f"study name {name!r}: expected letters, digits, '_', '.' or '-' (it names a folder "
+                             "and a config file), starting with a letter or digit")
     n_trials = spec.n_trials if options.n_trials is None else options.n_trials
     base = (*spec.overrides, *options.overrides)
     _check_command_line(spec, options.overrides)
     full = check_space(spec, list(base))
-    directory = (options.directory or Path("outputs") / "sweeps" / name).resolve()
+    directory = (options.directory or output_root() / "sweeps" / name).resolve()
     storage_url = options.storage or f"sqlite:///{directory / 'optuna.db'}"
     with study_lock(directory):
         tracking = Tracking.open(full.tracking.uri, full.tracking.experiment)
@@ -68,7 +75,10 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
     if best is None:
         return SweepResult(study, None, None)
     tracking.close_parent(parent, study, best, spec.objective)
-    return SweepResult(study, best, write_best(options.best_dir, name, spec, base, best))
+    path = write_best(directory / "experiment", name, spec, base, best, search_path=directory)
+    if options.export:
+        path = write_best(CONF / "experiment", name, spec, base, best)
+    return SweepResult(study, best, path)
 
 
 @contextmanager

@@ -9,6 +9,7 @@ from pathlib import Path
 import optuna
 from optuna.trial import Trial, TrialState
 
+from cg.errors import UserError
 from cg.run import run
 from cg.sweep.compose import compose_full, override, prepare_job
 from cg.sweep.search import suggest
@@ -18,8 +19,9 @@ from cg.tracking import RunContext, RunStopped
 COUNTED = (TrialState.COMPLETE, TrialState.PRUNED)  # what --n-trials counts
 
 
-class SweepError(RuntimeError):
-    """A study that cannot go on (its trials do not log the objective, every trial fails, ...)."""
+class SweepError(UserError, RuntimeError):
+    """A study that cannot go on (its trials do not log the objective, every trial fails, ...): the search
+    space or the overrides need changing, so the command says why in one line."""
 
 
 class Pruned(RunStopped, optuna.TrialPruned):

@@ -1,22 +1,40 @@
-"""Hydra callback that groups a multirun's jobs under one MLflow parent run."""
+"""Hydra callback that groups a multirun's jobs under one MLflow parent run and ends it with their outcome."""
 from __future__ import annotations
 
+import atexit
 import os
 import sys
 
+from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
-from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
+from cg.errors import USAGE_ERROR, one_line
+from cg.tracking.liveness import process_tags
 from cg.tracking.mlflow_run import PARENT_RUN_ENV, git_commit
 from cg.tracking.store import open_store
 
+FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
+
+
+def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) -> None:
+    """Say in one line that a multirun's job failed, and record it on the parent (read when the multirun ends).
+
+    ``hydra`` is the job's Hydra config (its number and overrides), ``tracking`` the job's ``tracking`` group."""
+    line = f"job {hydra.job.num} ({' '.join(hydra.overrides.task)}): {one_line(error)}"
+    print(f"error: {line}", file=sys.stderr)
+    parent = os.environ.get(PARENT_RUN_ENV)
+    if parent:
+        client, _ = open_store(tracking.uri, tracking.experiment)
+        client.set_tag(parent, f"{FAILED_JOB_TAG}{hydra.job.num}", line[:5000])
+
 
 class ParentRunCallback(Callback):
-    """Opens a parent run when a multirun starts and closes it when the multirun ends.
+    """Opens a parent run when a multirun starts and ends it when the multirun ends: FINISHED, or FAILED
+    (with a tag per failed job) when a job failed; FAILED too when the multirun itself stops early.
 
-    Jobs find the parent through an environment variable, which also reaches the worker
-    processes of a parallel launcher (they are started after this hook runs).
+    Jobs find the parent through an environment variable, which also reaches the worker processes of a
+    parallel launcher (they are started after this hook runs).
     """
 
     def __init__(self) -> None:
@@ -25,12 +43,31 @@ class ParentRunCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
         command = "python -m cg.run " + " ".join(sys.argv[1:])
-        tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit()}
+        tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit(), **process_tags()}
         run = client.create_run(experiment_id, tags=tags, run_name="multirun " + " ".join(sys.argv[1:]))
         self.run_id = run.info.run_id
         os.environ[PARENT_RUN_ENV] = self.run_id
+        # a job's exception stops the sweep before on_multirun_end; the parent must not stay RUNNING
+        atexit.register(self._end, config, early=True)
+
+    def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs) -> None:
+        if job_return.status == JobStatus.FAILED:  # an unexpected error: Hydra shows its traceback later
+            job_failed(config.hydra, config.tracking, job_return._return_value)  # the exception itself (the property re-raises it)
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
-        if self.run_id is not None:
-            MlflowClient(tracking_uri=config.tracking.uri).set_terminated(self.run_id, "FINISHED")
-            os.environ.pop(PARENT_RUN_ENV, None)
+        atexit.unregister(self._end)
+        if self._end(config):  # jobs that failed on bad input said why; the command exits as a single run would
+            raise SystemExit(USAGE_ERROR)
+
+    def _end(self, config: DictConfig, early: bool = False) -> bool:
+        """End the parent; returns whether any job failed."""
+        if self.run_id is None:
+            return False
+        client, _ = open_store(config.tracking.uri, config.tracking.experiment)
+        failed = sorted(k for k in client.get_run(self.run_id).data.tags if k.startswith(FAILED_JOB_TAG))
+        if failed:
+            client.set_tag(self.run_id, "cg.failed_jobs", ",".join(k.removeprefix(FAILED_JOB_TAG) for k in failed))
+        client.set_terminated(self.run_id, "FAILED" if failed or early else "FINISHED")
+        os.environ.pop(PARENT_RUN_ENV, None)
+        self.run_id = None
+        return bool(failed)

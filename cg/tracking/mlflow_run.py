@@ -21,6 +21,7 @@ from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
+from cg.tracking.liveness import process_tags
 from cg.tracking.store import open_store
 
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
@@ -139,7 +140,8 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     mlflow.set_tracking_uri(cfg.tracking.uri)  # artifact helpers used inside the run (log_figure) read it
     client, experiment_id = open_store(cfg.tracking.uri, cfg.tracking.experiment)
     # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
-    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job", "cg.threads": str(torch.get_num_threads())}
+    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job", "cg.threads": str(torch.get_num_threads()),
+            **process_tags()}
     if os.environ.get(PARENT_RUN_ENV):
         tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
     tags.update(context.tags)

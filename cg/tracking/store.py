@@ -1,35 +1,85 @@
-"""The MLflow store: one place that connects, creates the experiment, and makes sqlite safe for several writers.
+"""The MLflow store: one place that connects, creates the tables and the experiment, makes sqlite safe for
+several writers, and ends the runs of dead processes.
 
 Several processes write to one store when a multirun uses the parallel launcher or a sweep has several
-workers. sqlite serialises writers with a file lock; in its default rollback-journal mode a reader also
+workers. On a fresh sqlite file each of them would create MLflow's tables at once (one then dies with
+"duplicate column name"), so the first connection, which creates them, holds a file lock beside the
+database. sqlite serialises writers with a file lock; in its default rollback-journal mode a reader also
 blocks a writer, and a writer that waits longer than the connection's busy timeout (5 s in Python's
 sqlite3) fails with "database is locked". Write-ahead logging lets readers and one writer proceed together,
-so the short writes of a few workers only queue behind each other. The mode is stored in the database
-file, so setting it once, when the parent process opens the store before any worker starts, covers every
-later connection. Other backends (a ``mlflow server``, PostgreSQL) are left as they are.
+so the short writes of a few workers only queue behind each other; the mode is stored in the file.
+Other backends (a ``mlflow server``, PostgreSQL) are left as they are.
 """
 from __future__ import annotations
 
+import fcntl
 import sqlite3
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from sqlalchemy.engine import make_url
 
+from cg.errors import UserError
+from cg.tracking.liveness import reap
 
-def open_store(uri: str, experiment: str) -> tuple[MlflowClient, str]:
-    """A client for ``uri`` and the id of ``experiment`` (created if new); sqlite stores switch to WAL."""
-    client = MlflowClient(uri)
-    found = client.get_experiment_by_name(experiment)  # an sqlite store gets its tables here
-    experiment_id = found.experiment_id if found else client.create_experiment(experiment)
-    if uri.startswith("sqlite:"):
-        use_wal(uri)
+
+def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowClient, str]:
+    """A client for ``uri`` and the id of ``experiment`` (created if new, unless ``create`` is False: then a
+    missing store or experiment is a ``UserError``). Runs left RUNNING by dead processes are ended FAILED."""
+    path = sqlite_path(uri)
+    if path is not None and not create and not path.is_file():
+        raise UserError(f"tracking URI {uri}: no such store ({path} does not exist)")
+    with _schema_lock(path):
+        client = MlflowClient(uri)
+        found = client.get_experiment_by_name(experiment)  # a fresh sqlite store gets its tables here
+        if found is None and not create:
+            raise UserError(f"tracking URI {uri}: no experiment {experiment!r} in this store")
+        experiment_id = found.experiment_id if found else _create(client, experiment, path)
+        if path is not None:
+            use_wal(path)
+    reap(client, experiment_id, by=" ".join(["python", *sys.argv]))
     return client, experiment_id
 
 
-def use_wal(uri: str) -> None:
-    """Put the sqlite database of ``uri`` (``sqlite:///path``) in write-ahead-log mode."""
-    path = make_url(uri).database
-    if not path or path == ":memory:":
+def sqlite_path(uri: str) -> Path | None:
+    """The database file of a ``sqlite:///path`` URI (None for other stores and in-memory sqlite)."""
+    if not uri.startswith("sqlite:"):
+        return None
+    database = make_url(uri).database
+    return Path(database) if database and database != ":memory:" else None
+
+
+@contextmanager
+def _schema_lock(path: Path | None) -> Iterator[None]:
+    if path is None:
+        yield
         return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _create(client: MlflowClient, experiment: str, path: Path | None) -> str:
+    """A new experiment; a sqlite store keeps its artifacts beside the database, wherever the command ran."""
+    location = (path.resolve().parent / "mlruns" / experiment).as_uri() if path is not None else None
+    try:
+        return client.create_experiment(experiment, artifact_location=location)
+    except MlflowException:  # another process of a server store created it first
+        found = client.get_experiment_by_name(experiment)
+        if found is None:
+            raise
+        return found.experiment_id
+
+
+def use_wal(path: Path) -> None:
+    """Put the sqlite database at ``path`` in write-ahead-log mode."""
     with sqlite3.connect(path, timeout=30) as connection:
         connection.execute("PRAGMA journal_mode=WAL")

@@ -33,11 +33,13 @@ def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[
     return figure
 
 
-def predictor_bundle(cfg, model, rooms: torch.Tensor, room_names: list[str]) -> dict:
-    """Everything ``python -m cg.predict`` needs, loadable with ``torch.load(weights_only=True)``:
-    the weights, the network's config, the room embeddings ``(R, D)`` and the run's resolved config."""
+def predictor_bundle(cfg, model, rooms: torch.Tensor, features) -> dict:
+    """Everything ``python -m cg.predict`` needs, loadable with ``torch.load(weights_only=True)``: the weights,
+    the network's config, the room embeddings ``(R, D)``, the objects' text features ``(O, d)`` the run was
+    given (a query for a known name needs no CLIP model) and the run's resolved config."""
     return {"state_dict": model.state_dict(), "net": OmegaConf.to_container(cfg.model.net, resolve=True),
-            "rooms": rooms, "room_names": list(room_names), "config": OmegaConf.to_yaml(cfg, resolve=True)}
+            "rooms": rooms, "room_names": list(features.room_names), "objects": list(features.objects),
+            "object_text": features.object_text, "config": OmegaConf.to_yaml(cfg, resolve=True)}
 
 
 def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Tensor, scores: torch.Tensor) -> None:
@@ -48,7 +50,7 @@ def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Ten
     rooms = room_embeddings(model, graph, cfg.inference.rooms)
     with tracker.artifact_dir() as tmp:
         torch.save(model.state_dict(), Path(tmp) / "model.pt")
-        torch.save(predictor_bundle(cfg, model, rooms, setup.features.room_names), Path(tmp) / "predictor.pt")
+        torch.save(predictor_bundle(cfg, model, rooms, setup.features), Path(tmp) / "predictor.pt")
         tracker.log_dir(Path(tmp), None)
     if cfg.train.tsne:
         n = len(graph.node_object)

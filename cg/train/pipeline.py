@@ -1,8 +1,12 @@
-"""``method=clipgraphs`` and ``method=zero_shot``: features -> protocol -> graph -> training -> evaluation."""
+"""``method=clipgraphs`` and ``method=zero_shot``: features -> protocol -> graph -> training -> evaluation.
+
+A method is a ``prepare`` function: it loads and builds everything from the config (so a value that cannot
+work fails before an MLflow run exists) and returns the job that runs inside the run.
+"""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -10,6 +14,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from cg import data
+from cg.errors import ConfigError
 from cg.evaluate.results import Evaluation, evaluate
 from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
@@ -19,7 +24,10 @@ from cg.model.checkpoint import load_released
 from cg.train.artifacts import log_training_artifacts
 from cg.train.inference import affinities, object_scores
 from cg.train.loop import adam, fit, loss_function, sampler_for
+from cg.tracking import Tracker
 from cg.train.protocol import Split
+
+Job = Callable[[Tracker], Evaluation]  # what a method's prepare step returns: the work done inside the run
 
 
 @dataclass
@@ -48,7 +56,8 @@ class Setup:
 
 
 def setup(cfg: DictConfig) -> Setup:
-    features = instantiate(cfg.features.source)(cfg)
+    """Features (checked against ``arch.dim``), the split and the truth: every method's inputs."""
+    features = instantiate(cfg.features.source)(cfg).checked(cfg.arch.dim)
     split = instantiate(cfg.protocol.split)(features)
     truth_of, rooms = data.ground_truth(), data.rooms()
     object_room = torch.tensor([rooms.index(truth_of[o]) for o in features.objects])
@@ -56,14 +65,18 @@ def setup(cfg: DictConfig) -> Setup:
     return Setup(features, split, object_room, truth)
 
 
-def run_zero_shot(cfg: DictConfig, tracker) -> Evaluation:
+def prepare_zero_shot(cfg: DictConfig) -> Job:
     """Untuned similarity of the test queries to the room features (no training)."""
     s = setup(cfg)
-    tracker.set_tags(s.features.tags)
-    tracker.log_metrics({f"split_{k}": v for k, v in s.split.sizes().items()})
-    x, node_object = s.queries(s.split.test, cfg.inference.query)
-    objects, scores = object_scores(cosine_scores(x, s.features.rooms), node_object)
-    return s.evaluate(objects, scores, cfg.evaluate.ties)
+
+    def job(tracker) -> Evaluation:
+        tracker.set_tags(s.features.tags)
+        tracker.log_metrics({f"split_{k}": v for k, v in s.split.sizes().items()})
+        x, node_object = s.queries(s.split.test, cfg.inference.query)
+        objects, scores = object_scores(cosine_scores(x, s.features.rooms), node_object)
+        return s.evaluate(objects, scores, cfg.evaluate.ties)
+
+    return job
 
 
 def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator) -> KnowledgeGraph:
@@ -84,34 +97,43 @@ def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[
 def make_model(cfg: DictConfig):
     model = instantiate(cfg.model.net)
     if cfg.model.init == "released":
-        load_released(model, data.released_checkpoint())
-    elif cfg.model.init is not None:
-        raise ValueError(f"model.init={cfg.model.init!r}: expected null or 'released'")
+        if cfg.arch.name != "vit":
+            raise ConfigError(f"model.init=released with arch={cfg.arch.name}: expected arch=vit (the released "
+                              "network was trained on ViT-H/14 features)")
+        try:
+            load_released(model, data.released_checkpoint())
+        except ValueError as error:
+            raise ConfigError(f"model.init=released with model.net {cfg.model.net._target_}: {error}") from None
     return model
 
 
-def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
-    """Train the graph network on the training graph, select on val mAP, evaluate the test queries."""
+def prepare_clipgraphs(cfg: DictConfig) -> Job:
+    """Build everything a CLIPGraphs run needs, so a value that cannot work fails before the run exists;
+    the job trains on the training graph, selects on val mAP and evaluates the test queries."""
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
-    tracker.set_tags(s.features.tags)
     graph = make_graph(cfg, s, generator)
-    tracker.log_metrics({**graph.counts, **{f"split_{k}": v for k, v in s.split.sizes().items()},
-                         **annotation_agreement(s.features.objects, s.object_room)})
     model = make_model(cfg)
     sampler = sampler_for(cfg.sampling, graph)
     optimizer = adam(model, cfg.train)
+    loss_fn = loss_function(cfg.loss)
 
     def scores_of(model, nodes):
         return affinities(model, graph, *s.queries(nodes, cfg.inference.query), cfg.inference.rooms)
 
-    validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
-    result = fit(model, graph, sampler, loss_function(cfg.loss), optimizer, cfg.train, validate,
-                 tracker.log_metrics, generator)
-    tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val, "epochs_run": result.epochs_run})
-    objects, scores = scores_of(model, s.split.test)
-    evaluation = s.evaluate(objects, scores, cfg.evaluate.ties)
-    log_training_artifacts(tracker, cfg, model, graph, s, objects, scores)
-    return evaluation
+    def job(tracker) -> Evaluation:
+        tracker.set_tags(s.features.tags)
+        tracker.log_metrics({**graph.counts, **{f"split_{k}": v for k, v in s.split.sizes().items()},
+                             **annotation_agreement(s.features.objects, s.object_room)})
+        validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
+        result = fit(model, graph, sampler, loss_fn, optimizer, cfg.train, validate, tracker.log_metrics, generator)
+        tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val,
+                             "epochs_run": result.epochs_run})
+        objects, scores = scores_of(model, s.split.test)
+        evaluation = s.evaluate(objects, scores, cfg.evaluate.ties)
+        log_training_artifacts(tracker, cfg, model, graph, s, objects, scores)
+        return evaluation
+
+    return job

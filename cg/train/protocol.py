@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import torch
 
 from cg import data
+from cg.errors import ConfigError
 from cg.features.sources import NodeFeatures
 
 
@@ -39,19 +40,28 @@ class UnseenObjects:
     fold: int = 0
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        if self.folds is None:
+            return
+        if not isinstance(self.folds, int) or self.folds < 3:  # a test fold, a val fold and one to train on
+            raise ConfigError(f"protocol.split.folds={self.folds!r}: expected an integer >= 3 (or null)")
+        if not isinstance(self.fold, int) or not 0 <= self.fold < self.folds:
+            raise ConfigError(f"protocol.split.fold={self.fold!r}: expected 0 <= fold < folds={self.folds}")
+
     def __call__(self, features: NodeFeatures) -> Split:
         groups = self._object_groups(features.objects)
         split = Split(*(_nodes_of(features, groups[name]) for name in ("train", "val", "test")))
         empty = [name for name, n in split.sizes().items() if n == 0]
         if empty:
-            raise ValueError(f"protocol=unseen: no {empty} nodes among the {len(features.objects)} objects of the features")
+            raise ConfigError(f"protocol=unseen: no {empty} nodes among the {len(features.objects)} objects of the features")
         return split
 
     def _object_groups(self, objects: list[str]) -> dict[str, set[str]]:
         if self.folds is None:
             return {name: set(names) for name, names in data.housekeep_split().items()}
-        if not 3 <= self.folds <= len(objects) or not 0 <= self.fold < self.folds:
-            raise ValueError(f"protocol.folds={self.folds}, fold={self.fold}: expected 3 <= folds <= {len(objects)}, 0 <= fold < folds")
+        if self.folds > len(objects):
+            raise ConfigError(f"protocol.split.folds={self.folds}: expected at most one fold per object "
+                              f"({len(objects)} objects)")
         order = torch.randperm(len(objects), generator=torch.Generator().manual_seed(self.seed))
         fold_of = torch.empty(len(objects), dtype=torch.long)
         fold_of[order] = torch.arange(len(objects)) % self.folds
@@ -69,9 +79,14 @@ class SeenImages:
     seed: int = 0
     use_released_split: bool = False
 
+    def __post_init__(self) -> None:
+        ratio = list(self.ratio)
+        if len(ratio) != 3 or not all(isinstance(r, int) and r > 0 for r in ratio):
+            raise ConfigError(f"protocol.split.ratio={ratio}: expected three positive integers train:val:test")
+
     def __call__(self, features: NodeFeatures) -> Split:
         if int(features.nodes_per_object.max()) < 3:
-            raise ValueError("protocol=seen splits each object's images, but the features have one node per "
+            raise ConfigError("protocol=seen splits each object's images, but the features have one node per "
                              "object: use features=images")
         if self.use_released_split:
             return self._released(features)
@@ -96,6 +111,6 @@ class SeenImages:
     def _released(self, features: NodeFeatures) -> Split:
         splits = features.node_split
         if any(s is None for s in splits):
-            raise ValueError("protocol.use_released_split=true needs a store whose images carry a split")
+            raise ConfigError("protocol.split.use_released_split=true needs a store whose images carry a split")
         pick = lambda name: torch.tensor([i for i, s in enumerate(splits) if s == name], dtype=torch.long)
         return Split(pick("train"), pick("val"), pick("test"))

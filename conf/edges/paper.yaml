@@ -1,8 +1,5 @@
 # The paper's five edge types: (1) self 1, (2) same object 1, (3) same true room U(0.5, 0.7),
 # (4) object -> true room: positive soft score, (5) object -> other rooms: negative soft score.
-defaults:
-  - base
-  - _self_
 spec:
   self_edges: {enabled: true, weight: 1.0}
   same_object: {enabled: true, weight: 1.0}

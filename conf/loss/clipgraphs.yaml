@@ -1,7 +1,4 @@
 # The paper's Eq. 1: exp(-w)-weighted, negatives-only denominator, temperature T
-defaults:
-  - base
-  - _self_
 temperature: 0.1
 margin: 0.2
 fn:

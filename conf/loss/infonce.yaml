@@ -1,7 +1,4 @@
 # InfoNCE: the positive is in the denominator
-defaults:
-  - base
-  - _self_
 temperature: 0.1
 margin: 0.2
 fn:

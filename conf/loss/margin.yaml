@@ -1,7 +1,4 @@
 # Contrastive margin loss: (1 - sim+) + mean relu(sim- - margin)
-defaults:
-  - base
-  - _self_
 temperature: 0.1
 margin: 0.2
 fn:

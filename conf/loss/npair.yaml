@@ -1,7 +1,4 @@
 # Multi-class N-pair loss (Sohn 2016) on normalised embeddings / T
-defaults:
-  - base
-  - _self_
 temperature: 0.1
 margin: 0.2
 fn:

@@ -1,7 +1,4 @@
 # Triplet loss on cosine similarity, averaged over the K negatives
-defaults:
-  - base
-  - _self_
 temperature: 0.1
 margin: 0.2
 fn:

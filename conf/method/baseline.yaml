@@ -1,5 +1,5 @@
 # Fixed scores from a pretrained encoder or a published score file; choose the source with encoder=...
 name: baseline
-runner:
-  _target_: cg.evaluate.baselines.run_baseline
+prepare:
+  _target_: cg.evaluate.baselines.prepare_baseline
   _partial_: true

@@ -1,7 +1,4 @@
 # Like room_anchor, but the K negatives are the most similar outside-room nodes of a random pool
-defaults:
-  - base_hard_negative
-  - _self_
 _target_: cg.sampling.HardNegativeSampler
 _partial_: true
 k: 10

@@ -1,7 +1,4 @@
 # Anchor a training object, positive its true room, K other rooms as negatives (K <= 16)
-defaults:
-  - base
-  - _self_
 _target_: cg.sampling.ObjectAnchorSampler
 _partial_: true
 k: 10

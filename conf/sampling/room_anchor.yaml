@@ -1,8 +1,5 @@
 # The paper's: anchor a room, positive a training object in it, K negatives from outside it;
 # batch_size samples (the paper's M) are averaged per step
-defaults:
-  - base
-  - _self_
 _target_: cg.sampling.RoomAnchorSampler
 _partial_: true
 k: 10

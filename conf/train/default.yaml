@@ -1,7 +1,4 @@
 # Adam, full-graph steps, early stopping on val mAP
-defaults:
-  - base
-  - _self_
 epochs: 300
 lr: 0.001
 weight_decay: 0.0005

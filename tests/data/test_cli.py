@@ -27,8 +27,11 @@ def test_verify_reports_a_tampered_file(tmp_path: Path, data_mirror: Path, capsy
     cache = tmp_path / "cache"
     assert main(["fetch", "--source", str(data_mirror), "--dest", str(cache), "--quiet"]) == 0
     (cache / "clipgraphs/rooms.txt").write_text("kitchen\n")
-    assert main(["verify", "--dest", str(cache)]) == 1
+    with pytest.raises(SystemExit) as exit_info:
+        main(["verify", "--dest", str(cache)])
+    assert exit_info.value.code == 2
     err = capsys.readouterr().err
+    assert err.count("\n") == 1
     assert err.startswith("error: 1 of 25 cached files") and "clipgraphs/rooms.txt: expected 178 bytes" in err
 
 
@@ -37,5 +40,5 @@ def test_failure_exits_nonzero_without_traceback(tmp_path: Path) -> None:
     done = subprocess.run(
         [sys.executable, "-m", "cg.data", "verify"], capture_output=True, text=True, env=env, timeout=60, check=False
     )
-    assert done.returncode == 1
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
     assert "25 of 25 cached files are missing or bad" in done.stderr and "Traceback" not in done.stderr

@@ -1,6 +1,7 @@
 """``python -m cg.features``: synth, extract (real Hydra composition), errors as one line with exit 2."""
 from __future__ import annotations
 
+import pytest
 from PIL import Image
 
 from cg.features import read_store
@@ -40,9 +41,13 @@ def test_extract_composes_config_yaml_with_overrides(tiny_model, image_tree, tmp
 
 
 def test_errors_are_one_line_and_exit_2(tmp_path, capsys):
-    assert main(["extract", f"images={tmp_path / 'absent'}", "arch.pretrained=nope"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("error: ") and "absent: not a folder" in err
-    assert main(["extract", "no_such_key=1"]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("error: config ") and err.count("\n") == 1  # Hydra's search-path dump is dropped
+    (tmp_path / "afile").write_text("")
+    for argv, message in [(["extract", f"images={tmp_path / 'afile'}", "arch.pretrained=nope"],
+                           f"images='{tmp_path / 'afile'}': expected an existing image folder"),
+                          (["extract", "no_such_key=1"], "Could not override 'no_such_key'"),
+                          (["extract", "arch=nope"], "Could not find 'arch/nope' Available options in 'arch':")]:
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exit_info.value.code == 2 and err.count("\n") == 1 and err.startswith("error: ") and message in err
+        assert "search path" not in err  # Hydra's search-path dump is dropped

@@ -1,6 +1,8 @@
 """Extraction with random-init open_clip models: shapes, the cache, weights files, bad input."""
 from __future__ import annotations
 
+import os
+
 import pytest
 import torch
 from PIL import Image
@@ -78,10 +80,17 @@ def test_weights_file_reproduces_the_model_that_saved_it(make_cfg, image_tree, t
 def test_bad_weights_files_are_refused(make_cfg, image_tree, tmp_path):
     torch.save({"visual.nope": torch.zeros(2)}, tmp_path / "wrong.pt")
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    for name, message in [("wrong.pt", "does not fit the model: .* unexpected"), ("junk.pt", "not a tensors-only"),
-                          ("absent.pt", "no such file")]:
-        with pytest.raises(FeatureError, match=f"arch.weights=.*{name}: {message}"):
+    class Payload:  # a pickle that would run os.system when loaded without weights_only
+        def __reduce__(self):
+            return os.system, (f"touch {tmp_path / 'ran'}",)
+
+    torch.save({"visual.conv1.weight": Payload()}, tmp_path / "code.pt")
+    for name, message in [("wrong.pt", "does not fit the model: .* unexpected"), ("junk.pt", "refused to load"),
+                          ("code.pt", "refused to load .*GLOBAL posix.system"), ("absent.pt", "no such file")]:
+        with pytest.raises(FeatureError, match=f"arch.weights=.*{name}: {message}") as info:
             extract_features(make_cfg(f"images={image_tree}", f"arch.weights={tmp_path / name}"))
+        assert "weights_only=False" not in str(info.value)  # torch's advice would run the payload
+    assert not (tmp_path / "ran").exists()
 
 
 def test_unreadable_images_are_skipped_and_listed(make_cfg, image_tree):
@@ -122,6 +131,7 @@ def test_a_failed_hub_download_says_how_to_work_offline(make_cfg, image_tree, mo
         raise RuntimeError("Failed to download weights for tag 'openai': no network")
 
     monkeypatch.setattr("open_clip.create_model_and_transforms", offline)
+    monkeypatch.setattr("cg.features.encoders._reachable", lambda host: True)  # the hub answers, the download fails
     with pytest.raises(FeatureError, match="arch.pretrained='openai' for RN50: could not load .*no network.*"
                                            "Hugging Face.*arch.weights="):
         extract_features(make_cfg(f"images={image_tree}", "arch.model=RN50", "arch.pretrained=openai", tiny=False))

@@ -115,9 +115,9 @@ def test_deterministic_per_seed(cls: type, kwargs: dict) -> None:
 
 def test_k_too_large_errors() -> None:
     # room 0 holds 8 of 20 training nodes, so only 12 lie outside it
-    with pytest.raises(ValueError, match=r"\{0: 12\}"):
+    with pytest.raises(ValueError, match=r"sampling.k=13: expected at most 12, the training nodes outside room 0"):
         _make(RoomAnchorSampler, k=13, batch_size=4)
-    with pytest.raises(ValueError, match="only 3 rooms"):
+    with pytest.raises(ValueError, match="sampling.k=4: expected at most 3 negative rooms"):
         _make(ObjectAnchorSampler, k=4, batch_size=4)
     with pytest.raises(ValueError, match="pool"):
         _make(HardNegativeSampler, k=4, batch_size=4, pool=3)

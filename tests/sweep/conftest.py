@@ -38,14 +38,14 @@ def tiny_spec(tmp_path) -> Path:
 
 @pytest.fixture
 def options(tmp_path) -> SweepOptions:
-    """The study folder and the best-config folder inside tmp_path (never the project's conf/)."""
-    return SweepOptions(directory=tmp_path / "study", best_dir=tmp_path / "conf" / "experiment")
+    """The study folder inside tmp_path (its best config goes there too, never into the project's conf/)."""
+    return SweepOptions(directory=tmp_path / "study")
 
 
 def start_worker(spec: Path, options: SweepOptions, n_trials: int) -> subprocess.Popen:
     """``python -m cg.sweep`` in another process, on the same study (env: the test's data and MLflow store)."""
     command = [sys.executable, "-m", "cg.sweep", str(spec), "--n-trials", str(n_trials),
-               "--dir", str(options.directory), "--best-dir", str(options.best_dir)]
+               "--dir", str(options.directory)]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 

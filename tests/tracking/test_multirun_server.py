@@ -1,6 +1,7 @@
 """A real multirun from the command line, read back through the REST API of ``mlflow server`` on loopback."""
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -36,20 +37,24 @@ def server(tmp_path):
         procs.append(subprocess.Popen(
             [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", store, "--host", "127.0.0.1",
              "--port", str(port), "--workers", "1", "--default-artifact-root", str(tmp_path / "mlruns")],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path))
-        deadline = time.time() + 60
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path, start_new_session=True))
+        deadline = time.time() + 180  # a busy 2-core machine has taken over a minute to bring uvicorn up
         while time.time() < deadline:
             try:
                 urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2)
                 return port
             except OSError:
                 time.sleep(0.5)
-        raise TimeoutError("mlflow server did not start in 60 s")
+        raise TimeoutError("mlflow server did not start in 180 s")
 
     yield start
-    for proc in procs:
-        proc.terminate()
-        proc.wait(timeout=20)
+    for proc in procs:  # the server and its uvicorn worker: the whole process group, forcibly if it lingers
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
 
 
 @pytest.mark.slow

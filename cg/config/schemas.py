@@ -1,0 +1,246 @@
+"""Typed schemas of every config group: what each key holds and the range it must lie in.
+
+``cg.config.validate`` merges the composed config into ``Config`` (a wrong type or an unknown key fails
+there, naming the key) and runs each ``check`` (a value out of range fails, naming key and value).
+Groups whose options build different classes (``method.prepare``, ``model.net``, ``features.source``, ...)
+keep those nodes as mappings; what a class needs from them is checked when it is built.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+from omegaconf import MISSING
+
+from cg.errors import ConfigError
+from cg.evaluate.metrics import TIE_POLICIES
+from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
+
+Target = Dict[str, Any]  # a node with a ``_target_``: the class or function an option builds
+
+
+def expect(ok: bool, key: str, value: object, expected: str) -> None:
+    """Raise ``ConfigError("key=value: expected ...")`` unless ``ok``."""
+    if not ok:
+        raise ConfigError(f"{key}={value!r}: expected {expected}")
+
+
+def positive(key: str, value: float) -> None:
+    expect(math.isfinite(value) and value > 0, key, value, "a finite value > 0")
+
+
+def one_of(key: str, value: object, options: tuple) -> None:
+    expect(value in options, key, value, f"one of {', '.join('null' if o is None else str(o) for o in options)}")
+
+
+def has_target(key: str, node: Target) -> None:
+    expect(isinstance(node.get("_target_"), str), key, node, "a mapping with a _target_")
+
+
+@dataclass
+class PathsSchema:
+    data_dir: str = MISSING
+    cache_dir: str = MISSING
+    features_dir: str = MISSING
+    output_dir: str = MISSING
+
+
+@dataclass
+class TrackingSchema:
+    uri: str = MISSING
+    experiment: str = MISSING
+
+    def check(self) -> None:
+        expect(bool(self.uri.strip()), "tracking.uri", self.uri, "an MLflow tracking URI")
+        expect(bool(self.experiment.strip()), "tracking.experiment", self.experiment, "an experiment name")
+
+
+@dataclass
+class EvaluateSchema:
+    ties: str = "expected"
+
+    def check(self) -> None:
+        one_of("evaluate.ties", self.ties, TIE_POLICIES)
+
+
+@dataclass
+class MethodSchema:
+    name: str = MISSING
+    prepare: Target = field(default_factory=dict)  # cfg -> the job a run executes
+
+    def check(self) -> None:
+        has_target("method.prepare", self.prepare)
+
+
+@dataclass
+class EncoderSchema:
+    name: str = MISSING
+    source: Target = field(default_factory=dict)
+
+    def check(self) -> None:
+        has_target("encoder.source", self.source)
+
+
+@dataclass
+class ArchSchema:
+    name: str = MISSING
+    model: str = MISSING
+    pretrained: Optional[str] = None
+    weights: Optional[str] = None  # a local state dict instead of the hub tag
+    dim: int = MISSING
+    released_text: str = MISSING
+
+    def check(self) -> None:
+        positive("arch.dim", self.dim)
+        if self.weights is not None:
+            expect(Path(self.weights).is_file(), "arch.weights", self.weights, "an existing weights file")
+
+
+@dataclass
+class FeaturesSchema:
+    source: Target = field(default_factory=dict)
+
+    def check(self) -> None:
+        has_target("features.source", self.source)
+
+
+@dataclass
+class ProtocolSchema:
+    split: Target = field(default_factory=dict)  # its class checks its own fields when it is built
+
+    def check(self) -> None:
+        has_target("protocol.split", self.split)
+
+
+@dataclass
+class EdgesSchema:
+    spec: EdgeSpec = field(default_factory=EdgeSpec)
+    negative_weights: str = "clamp"
+    add_self_loops: bool = False
+    min_agreement: Optional[float] = None
+
+    def check(self) -> None:
+        one_of("edges.negative_weights", self.negative_weights, NEGATIVE_POLICIES)
+        if self.min_agreement is not None:
+            expect(0 < self.min_agreement <= 1, "edges.min_agreement", self.min_agreement, "a fraction in (0, 1]")
+
+
+MODEL_INITS = (None, "released")
+
+
+@dataclass
+class ModelSchema:
+    init: Optional[str] = None  # "released": start from the released model2.pth
+    net: Target = field(default_factory=dict)
+
+    def check(self) -> None:
+        one_of("model.init", self.init, MODEL_INITS)
+        has_target("model.net", self.net)
+
+
+@dataclass
+class LossSchema:
+    temperature: float = 0.1
+    margin: float = 0.2
+    fn: Target = field(default_factory=dict)
+
+    def check(self) -> None:
+        positive("loss.temperature", self.temperature)
+        expect(math.isfinite(self.margin), "loss.margin", self.margin, "a finite number")
+        has_target("loss.fn", self.fn)
+
+
+@dataclass
+class SamplingSchema:
+    _target_: str = MISSING
+    _partial_: bool = True
+    k: int = 10
+    batch_size: int = 64
+    pool: Optional[int] = None  # hard negatives: the random pool the K most similar are taken from
+
+    def check(self) -> None:
+        positive("sampling.k", self.k)
+        positive("sampling.batch_size", self.batch_size)
+        if self.pool is not None:
+            expect(self.pool >= self.k, "sampling.pool", self.pool, f">= sampling.k={self.k}")
+
+
+@dataclass
+class TrainSchema:
+    epochs: int = 300
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    eval_every: int = 5
+    patience: int = 10
+    progress: bool = True
+    tsne: bool = True
+    deterministic: bool = True
+
+    def check(self) -> None:
+        for name in ("epochs", "lr", "eval_every", "patience"):
+            positive(f"train.{name}", getattr(self, name))
+        expect(math.isfinite(self.weight_decay) and self.weight_decay >= 0, "train.weight_decay",
+               self.weight_decay, "a finite value >= 0")
+
+
+@dataclass
+class InferenceSchema:
+    query: str = "nodes"
+    rooms: str = "graph"
+
+    def check(self) -> None:
+        one_of("inference.query", self.query, ("nodes", "text"))
+        one_of("inference.rooms", self.rooms, ("graph", "alone"))
+
+
+@dataclass
+class ExtractSchema:
+    """Types only: extraction checks what its values mean (``cg.features.extract``) before it reads an image."""
+
+    batch_size: int = 64
+    workers: int = 4
+    device: str = "auto"
+    precision: str = "auto"
+    image_size: Optional[int] = None
+    max_pixels: Optional[int] = None
+    mapping: Optional[str] = None
+    objects: Any = "data"
+    rooms: Any = "data"
+    store: Optional[str] = None
+    cache_dir: str = MISSING
+    room_templates: List[str] = field(default_factory=list)
+    object_templates: List[str] = field(default_factory=list)
+
+
+@dataclass
+class Config:
+    """The whole composed config (``conf/config.yaml``), ``hydra`` node excluded."""
+
+    seed: int = 0
+    images: Optional[str] = None  # an IRONA-style image folder
+    paths: PathsSchema = field(default_factory=PathsSchema)
+    tracking: TrackingSchema = field(default_factory=TrackingSchema)
+    evaluate: EvaluateSchema = field(default_factory=EvaluateSchema)
+    method: MethodSchema = field(default_factory=MethodSchema)
+    encoder: EncoderSchema = field(default_factory=EncoderSchema)
+    arch: ArchSchema = field(default_factory=ArchSchema)
+    features: FeaturesSchema = field(default_factory=FeaturesSchema)
+    protocol: ProtocolSchema = field(default_factory=ProtocolSchema)
+    edges: EdgesSchema = field(default_factory=EdgesSchema)
+    model: ModelSchema = field(default_factory=ModelSchema)
+    loss: LossSchema = field(default_factory=LossSchema)
+    sampling: SamplingSchema = field(default_factory=SamplingSchema)
+    train: TrainSchema = field(default_factory=TrainSchema)
+    inference: InferenceSchema = field(default_factory=InferenceSchema)
+    extract: ExtractSchema = field(default_factory=ExtractSchema)
+
+    def check(self) -> None:
+        for part in fields(self):
+            getattr(getattr(self, part.name), "check", lambda: None)()
+        expect(self.seed >= 0, "seed", self.seed, "an integer >= 0")
+        if self.images is not None:
+            expect(Path(self.images).is_dir(), "images", self.images, "an existing image folder")
+        if self.extract.mapping is not None:
+            expect(Path(self.extract.mapping).is_file(), "extract.mapping", self.extract.mapping, "an existing CSV file")

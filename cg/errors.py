@@ -1,0 +1,60 @@
+"""Errors a user can fix, and how every ``python -m cg.*`` command reports them: one line, exit code 2.
+
+Anything else is a bug of ours and keeps its traceback.
+"""
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from hydra.errors import CompactHydraException, InstantiationException
+
+USAGE_ERROR = 2  # what argparse exits with for a bad command line; bad input in general exits the same
+
+
+class UserError(Exception):
+    """Bad input (a config value, a file, a run id): the message names it and says what was expected."""
+
+
+class ConfigError(UserError, ValueError):
+    """A config value that cannot work, found before any run is created."""
+
+
+def one_line(error: BaseException) -> str:
+    """The message on one line. Ours are complete; Hydra's give the reason in a cause (OmegaConf's, whose
+    further lines are full keys and object types) and append the config search path."""
+    if isinstance(error, UserError):
+        return _fold(str(error))
+    parts = [_fold(str(error).split("Config search path:")[0]) or type(error).__name__]
+    cause = error.__cause__
+    while cause is not None:
+        lines = [line.strip() for line in str(cause).splitlines() if line.strip()]
+        if lines and lines[0] not in parts[-1]:
+            parts.append(lines[0])
+        cause = cause.__cause__
+    return ": ".join(parts)
+
+
+def _fold(text: str) -> str:
+    return " ".join(text.split())
+
+
+def is_user_error(error: BaseException) -> bool:
+    """Ours, or Hydra's for a command line or config that does not compose (an override of a missing key,
+    an unknown option, a syntax error); a failing ``_target_`` is a bug and keeps its traceback."""
+    if isinstance(error, UserError):
+        return True
+    return isinstance(error, CompactHydraException) and not isinstance(error, InstantiationException)
+
+
+@contextmanager
+def reported() -> Iterator[None]:
+    """Turn a user error raised inside into ``error: <one line>`` on stderr and exit code 2."""
+    try:
+        yield
+    except Exception as error:
+        if not is_user_error(error):
+            raise
+        print(f"error: {one_line(error)}", file=sys.stderr)
+        raise SystemExit(USAGE_ERROR) from None
