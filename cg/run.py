@@ -5,6 +5,7 @@ grouped under a parent run.
 """
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -14,11 +15,13 @@ from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
-from cg.config import validate
+from cg.config import CONF, validate
 from cg.errors import is_user_error, reported
 from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import job_failed
+
+log = logging.getLogger(__name__)
 
 
 def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test") -> None:
@@ -43,10 +46,18 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     with tracked_run(cfg, choices, command, hydra_dir, context) as tracker:
         evaluation = job(tracker)
         log_evaluation(tracker, evaluation)
+    log.info(result_line(tracker, evaluation.metrics, cfg.tracking.uri))
     return evaluation.metrics["mAP"]
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+def result_line(tracker: Tracker, metrics: dict[str, float], uri: str) -> str:
+    """What a finished job says: its run, its test numbers, and where to look."""
+    hits = "/".join(f"{metrics[f'hit{k}']:.3f}" for k in (1, 3, 5))
+    return (f"run {tracker.name} {tracker.run_id}: test mAP {metrics['mAP']:.4f}, Hit@1/3/5 {hits} "
+            f"({int(metrics['n_objects'])} objects); mlflow ui --backend-store-uri {uri}")
+
+
+@hydra.main(config_path=str(CONF), config_name="config", version_base="1.3")  # absolute: callable from anywhere
 def main(cfg: DictConfig) -> float | None:
     """One job. Bad input ends a single run in one line (exit 2); in a multirun it fails only its own job,
     which the parent run records, and the multirun goes on."""

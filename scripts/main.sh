@@ -12,8 +12,8 @@ python -m cg.run -m arch=vit,rn50,convnext model=gcn,mlp,gcn_residual seed=0,1,2
   hydra/launcher=parallel train.progress=false
 python -m cg.run -m +experiment=ours_propagation arch=vit,rn50,convnext seed=0,1,2,3,4 \
   hydra/launcher=parallel train.progress=false
-# Optuna: 30 trials over T and K (ViT-H text features, val mAP); writes conf/experiment/best_temperature_k.yaml
-python -m cg.sweep sweeps/temperature_k.yaml
+# Optuna: 30 trials over T and K (ViT-H text features, val mAP); --export writes conf/experiment/best_temperature_k.yaml
+python -m cg.sweep sweeps/temperature_k.yaml --export
 # ablations, one axis at a time at the paper setting, 3 seeds; then the full loss x edges x sampling x model grid
 for axis in loss edges sampling model k temperature; do
   python -m cg.run -m +ablation="$axis" seed=0,1,2 hydra/launcher=parallel train.progress=false

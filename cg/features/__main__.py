@@ -1,7 +1,7 @@
 """CLI of cg.features; bad input (a FeatureError, a config error) prints one line and exits 2.
 
   python -m cg.features synth --out DIR [--objects N] [--images-per-object M] [--seed S] [--size PX]
-                              [--names-from-data]
+                              [--generic-names]
   python -m cg.features extract [HYDRA_OVERRIDES ...]      e.g. arch=rn50 images=/data/irona
   python -m cg.features import-released [--arch vit] [--store PATH] [HYDRA_OVERRIDES ...]
 """
@@ -14,7 +14,7 @@ import sys
 from cg.errors import reported
 from cg.features.errors import FeatureError
 
-GENERIC_OBJECTS = 5  # objects a synthetic tree gets when neither --objects nor --names-from-data is given
+DEFAULT_OBJECTS = 5  # objects a synthetic tree gets without --objects
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,12 +35,13 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     synth = commands.add_parser("synth", help="write a synthetic IRONA-style image tree <out>/<object>/<i>.jpg")
     synth.add_argument("--out", required=True, help="folder to write into")
-    synth.add_argument("--objects", type=int, default=None, help=f"number of objects (default {GENERIC_OBJECTS}, "
-                                                                 "or all with --names-from-data)")
+    synth.add_argument("--objects", type=int, default=DEFAULT_OBJECTS,
+                       help=f"number of objects (default {DEFAULT_OBJECTS}), the first of objects.txt")
     synth.add_argument("--images-per-object", type=int, default=4)
     synth.add_argument("--seed", type=int, default=0)
     synth.add_argument("--size", type=int, default=64, help="image side in pixels")
-    synth.add_argument("--names-from-data", action="store_true", help="name objects as cg.data.objects() does")
+    synth.add_argument("--generic-names", action="store_true",
+                       help="name objects object_000, ... (extract then needs extract.objects=folders)")
     synth.set_defaults(run=_synth)
     extract = commands.add_parser("extract", help="encode images= and the room/object names into a store; "
                                                   "other arguments are Hydra overrides")
@@ -55,9 +56,10 @@ def _parser() -> argparse.ArgumentParser:
 def _synth(args: argparse.Namespace, _overrides: list[str]) -> None:
     from cg.features.synth import synth_tree
 
-    names = _data_objects() if args.names_from_data else []
-    count = args.objects if args.objects is not None else (len(names) or GENERIC_OBJECTS)
-    names = names[:count] if names else [f"object_{i:03d}" for i in range(count)]
+    if args.objects < 1:
+        raise FeatureError(f"--objects {args.objects}: expected at least 1")
+    # named like the CLIPGraphs objects, the tree is what extract's defaults (extract.objects=data) expect
+    names = [f"object_{i:03d}" for i in range(args.objects)] if args.generic_names else _data_objects()[:args.objects]
     paths = synth_tree(args.out, names, args.images_per_object, args.seed, args.size)
     print(f"wrote {len(paths)} images of {len(names)} objects under {args.out}")
 
@@ -68,7 +70,7 @@ def _data_objects() -> list[str]:
     try:
         return data.objects()
     except data.DataError as err:
-        raise FeatureError(f"--names-from-data: {err}") from err
+        raise FeatureError(f"synth names its objects from objects.txt: {err}; or pass --generic-names") from err
 
 
 def _extract(_args: argparse.Namespace, overrides: list[str]) -> None:

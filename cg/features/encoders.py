@@ -200,12 +200,15 @@ def _cache_only_when_offline(pretrained: str | None) -> Iterator[bool]:
     if not pretrained or _reachable(HUB_HOST):
         yield False
         return
-    before = hub_constants.HF_HUB_OFFLINE
+    before, quiet = hub_constants.HF_HUB_OFFLINE, logging.getLogger("open_clip")
+    level = quiet.level
     hub_constants.HF_HUB_OFFLINE = True  # read by huggingface_hub at every call, not only at import
+    quiet.setLevel(logging.CRITICAL)  # its "failed to download" log would repeat the one error we raise
     try:
         yield True
     finally:
         hub_constants.HF_HUB_OFFLINE = before
+        quiet.setLevel(level)
 
 
 def _reachable(host: str, timeout: float = 3.0) -> bool:

@@ -51,7 +51,8 @@ class ParentRunCallback(Callback):
         atexit.register(self._end, config, early=True)
 
     def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs) -> None:
-        if job_return.status == JobStatus.FAILED:  # an unexpected error: Hydra shows its traceback later
+        if job_return.status == JobStatus.FAILED and os.environ.get(PARENT_RUN_ENV):  # a multirun's job hit
+            # an unexpected error: Hydra shows its traceback when the multirun ends
             job_failed(config.hydra, config.tracking, job_return._return_value)  # the exception itself (the property re-raises it)
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:

@@ -54,8 +54,8 @@ class Tracker:
 
     FLUSH_SECONDS = 1.0
 
-    def __init__(self, client: MlflowClient, run_id: str, on_metrics: MetricsListener | None = None):
-        self.client, self.run_id, self.on_metrics = client, run_id, on_metrics
+    def __init__(self, client: MlflowClient, run_id: str, on_metrics: MetricsListener | None = None, name: str = ""):
+        self.client, self.run_id, self.on_metrics, self.name = client, run_id, on_metrics, name
         self.pending: list[Metric] = []
         self.flushed_at = time.monotonic()
 
@@ -147,7 +147,7 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     tags.update(context.tags)
     name = "-".join(choices[g] for g in ("method", "encoder", "arch") if g in choices and _relevant(cfg, g))
     run = client.create_run(experiment_id, tags=tags, run_name=name or None)
-    tracker = Tracker(client, run.info.run_id, context.on_metrics)
+    tracker = Tracker(client, run.info.run_id, context.on_metrics, run.info.run_name)
     try:
         tracker.log_params({**flatten(cfg), **choices, **context.params})
         tracker.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")

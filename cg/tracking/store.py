@@ -13,6 +13,7 @@ Other backends (a ``mlflow server``, PostgreSQL) are left as they are.
 from __future__ import annotations
 
 import fcntl
+import logging
 import sqlite3
 import sys
 from collections.abc import Iterator
@@ -26,6 +27,8 @@ from sqlalchemy.engine import make_url
 from cg.errors import UserError
 from cg.tracking.liveness import reap
 
+SCHEMA_LOGGERS = ("mlflow.store.db.utils", "alembic.runtime.migration")
+
 
 def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowClient, str]:
     """A client for ``uri`` and the id of ``experiment`` (created if new, unless ``create`` is False: then a
@@ -33,7 +36,7 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
     path = sqlite_path(uri)
     if path is not None and not create and not path.is_file():
         raise UserError(f"tracking URI {uri}: no such store ({path} does not exist)")
-    with _schema_lock(path):
+    with _schema_lock(path), _quiet(*SCHEMA_LOGGERS):
         client = MlflowClient(uri)
         found = client.get_experiment_by_name(experiment)  # a fresh sqlite store gets its tables here
         if found is None and not create:
@@ -43,6 +46,20 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
             use_wal(path)
     reap(client, experiment_id, by=" ".join(["python", *sys.argv]))
     return client, experiment_id
+
+
+@contextmanager
+def _quiet(*names: str) -> Iterator[None]:
+    """Loggers at WARNING for a while: creating a store's tables logs a dozen INFO lines on stderr."""
+    loggers = [logging.getLogger(name) for name in names]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 def sqlite_path(uri: str) -> Path | None:

@@ -42,3 +42,12 @@ def test_failure_exits_nonzero_without_traceback(tmp_path: Path) -> None:
     )
     assert done.returncode == 2 and done.stderr.count("\n") == 1
     assert "25 of 25 cached files are missing or bad" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_file_as_the_cache_folder_is_one_line(tmp_path: Path, data_mirror: Path, capsys) -> None:
+    (tmp_path / "afile").write_text("mine")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["fetch", "--source", str(data_mirror), "--dest", str(tmp_path / "afile"), "--quiet"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err == f"error: --dest {tmp_path / 'afile'}: is a file, expected a folder for the data cache\n"
+    assert (tmp_path / "afile").read_text() == "mine"

@@ -10,14 +10,10 @@ import pytest
 from omegaconf import DictConfig, OmegaConf
 
 from cg.features.synth import synth_tree
+from tests.cli import TINY_CLIP
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 TINY_MODEL = "cg-test-tiny"
-TINY_CONFIG = {  # a 32-d CLIP small enough to build and run in milliseconds
-    "embed_dim": 32,
-    "vision_cfg": {"image_size": 32, "layers": 2, "width": 64, "patch_size": 8, "head_width": 32},
-    "text_cfg": {"context_length": 77, "vocab_size": 49408, "width": 64, "heads": 2, "layers": 2},
-}
 OBJECTS = ["apple", "bowl", "towel"]
 
 
@@ -25,7 +21,7 @@ OBJECTS = ["apple", "bowl", "towel"]
 def tiny_model(tmp_path_factory) -> str:
     """Register the tiny architecture with open_clip (its registry is process-wide) and return its name."""
     path = tmp_path_factory.mktemp("open_clip_configs") / f"{TINY_MODEL}.json"
-    path.write_text(json.dumps(TINY_CONFIG))
+    path.write_text(json.dumps(TINY_CLIP))
     open_clip.add_model_config(path)
     return TINY_MODEL
 

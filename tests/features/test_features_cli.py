@@ -10,19 +10,19 @@ from cg.features.__main__ import main
 
 def test_synth_writes_distinct_images_per_object(tmp_path, capsys):
     assert main(["synth", "--out", str(tmp_path / "t"), "--objects", "3", "--images-per-object", "2",
-                 "--size", "24", "--seed", "4"]) == 0
+                 "--size", "24", "--seed", "4", "--generic-names"]) == 0
     assert "wrote 6 images of 3 objects" in capsys.readouterr().out
     files = sorted(p.relative_to(tmp_path / "t").as_posix() for p in (tmp_path / "t").rglob("*.jpg"))
     assert files == [f"object_00{i}/{j}.jpg" for i in range(3) for j in range(2)]
     pixels = {f: Image.open(tmp_path / "t" / f).tobytes() for f in files}
     assert len(set(pixels.values())) == 6 and Image.open(tmp_path / "t" / files[0]).size == (24, 24)
     main(["synth", "--out", str(tmp_path / "again"), "--objects", "3", "--images-per-object", "2",
-          "--size", "24", "--seed", "4"])
+          "--size", "24", "--seed", "4", "--generic-names"])
     assert all((tmp_path / "again" / f).read_bytes() == (tmp_path / "t" / f).read_bytes() for f in files)
 
 
 def test_synth_can_use_the_real_object_names(real_data, tmp_path):
-    assert main(["synth", "--out", str(tmp_path), "--names-from-data", "--objects", "2",
+    assert main(["synth", "--out", str(tmp_path), "--objects", "2",
                  "--images-per-object", "1"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["action_figure", "adjustable_wrench"]
 

@@ -105,8 +105,9 @@ def test_sixteen_and_thirty_two_bit_images_are_scaled_not_clipped():
 def test_truncated_corrupt_and_unknown_files_raise_unreadable():
     jpeg = encoded(Image.effect_noise((64, 64), 40).convert("RGB"), "JPEG")
     for data in (jpeg[: len(jpeg) // 2], b"\xff\xd8\xff" + b"\x00" * 100, b"plain text, not an image", b""):
-        with pytest.raises(UnreadableImage):
+        with pytest.raises(UnreadableImage) as info:
             decode_rgb(data)
+        assert "BytesIO" not in str(info.value)  # Pillow's name for the buffer means nothing to a user
 
 
 def test_huge_images_are_downscaled_within_the_pixel_budget():

@@ -74,3 +74,13 @@ def test_a_file_that_conf_rejects_fails_before_any_trial(tmp_path, old, new, mes
     spec = load_spec(write(tmp_path, tiny_with(old, new)))
     with pytest.raises(SweepSpecError, match=message):
         check_space(spec, list(spec.overrides))
+
+
+@pytest.mark.parametrize("name", ["o'clock", "../escape", "a b", ""])
+def test_a_study_name_is_a_plain_word(tiny_spec, tmp_path, name):
+    """It names a folder, a config file and an MLflow search: a quote or a slash would reach all three."""
+    from cg.sweep import SweepOptions, run_study
+
+    with pytest.raises(SweepSpecError, match="study name .*: expected letters, digits"):
+        run_study(load_spec(tiny_spec), SweepOptions(study_name=name or " ", directory=tmp_path / "study"))
+    assert not (tmp_path / "study").exists()

@@ -1,0 +1,93 @@
+"""The store under several processes: a fresh sqlite file opened by many at once, and runs whose process died."""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags, reap
+from cg.tracking.store import open_store
+from tests.cli import ROOT, User
+
+
+def test_several_commands_on_a_fresh_sqlite_store_at_once(real_data, tmp_path):
+    """Each creates MLflow's tables if it finds none; without the schema lock one of them dies with
+    'duplicate column name' and its job is lost."""
+    user = User(tmp_path)
+    argv = [sys.executable, "-m", "cg.run", "method=baseline", "encoder=vit"]
+    started = [subprocess.Popen(argv, cwd=ROOT, env=user.env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True) for _ in range(4)]
+    errors = [process.communicate(timeout=300)[1] for process in started]
+    assert [p.returncode for p in started] == [0] * 4, "\n".join(errors)
+    assert [r["status"] for r in user.runs()] == ["FINISHED"] * 4
+
+
+def test_a_killed_run_is_failed_by_the_next_command_and_counted_by_the_report(real_data, tmp_path):
+    user = User(tmp_path)
+    forever = ["train.epochs=10000000", "train.patience=10000000", "train.progress=false"]  # killed long before
+    training = subprocess.Popen([sys.executable, "-m", "cg.run", *forever],
+                                cwd=ROOT, env=user.env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not _running_with_val(user) and time.time() < deadline:
+        assert training.poll() is None, "the run ended before it could be killed"
+        time.sleep(0.5)
+    training.send_signal(signal.SIGKILL)
+    training.wait(timeout=30)
+    (run,) = user.runs()
+    assert run["status"] == "RUNNING"  # what a SIGKILL leaves: nothing ran to end it
+
+    user.run(f"python -m cg.report --out {tmp_path / 'reports'}")  # any command that opens the store
+    (run,) = user.runs()
+    assert run["status"] == "FAILED"
+    assert user.tags(run["run_uuid"])[FAILURE_TAG].startswith(f"process {training.pid} died; found at ")
+    page = (tmp_path / "reports" / "unseen.md").read_text()
+    assert "Left out: 1 runs of the store that did not finish (1 process died)." in page
+
+
+def _running_with_val(user: User) -> bool:
+    """The run exists and trains (its first evaluation after epoch 0 is written)."""
+    running = user.runs("status = 'RUNNING'")
+    if not running:
+        return False
+    with sqlite3.connect(user.store) as connection:
+        steps = connection.execute("select max(step) from metrics where run_uuid = ? and key = 'val_mAP'",
+                                   (running[0]["run_uuid"],)).fetchone()[0]
+    return bool(steps)
+
+
+@pytest.fixture
+def client_and_experiment(tmp_path):
+    return open_store(f"sqlite:///{tmp_path / 'mlflow.db'}", "clipgraphs")
+
+
+def _running(client: MlflowClient, experiment: str, process: str) -> str:
+    return client.create_run(experiment, tags={PROCESS_TAG: process}).info.run_id
+
+
+def test_only_runs_whose_process_is_certainly_gone_are_ended(client_and_experiment):
+    client, experiment = client_and_experiment
+    host, boot, pid, start = process_tags()[PROCESS_TAG].split(" ")
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    cases = {
+        "alive (this process)": (" ".join([host, boot, pid, start]), "RUNNING"),
+        "pid reused by another process": (" ".join([host, boot, pid, str(int(start) + 1)]), "FAILED"),
+        "dead pid": (" ".join([host, boot, str(dead.pid), "1"]), "FAILED"),
+        "another boot of this host": (" ".join([host, "another-boot", pid, start]), "FAILED"),
+        "another host": (" ".join([socket.gethostname() + "-elsewhere", boot, str(dead.pid), "1"]), "RUNNING"),
+        "no process tag": ("", "RUNNING"),
+    }
+    ids = {name: _running(client, experiment, process) for name, (process, _) in cases.items()}
+    assert reap(client, experiment, by="a test") == 3
+    for name, (_, status) in cases.items():
+        run = client.get_run(ids[name])
+        assert run.info.status == status, name
+        assert (FAILURE_TAG in run.data.tags) == (status == "FAILED"), name
+    assert os.getpid() == int(pid)
