@@ -17,19 +17,24 @@ from omegaconf import DictConfig
 
 from cg.config import CONF, validate
 from cg.errors import is_user_error, reported
+from cg.evaluate.figures import confusion_figure
 from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import job_failed
 
-log = logging.getLogger(__name__)
+log = logging.getLogger("cg.run")  # not __main__ under python -m
 
 
 def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test") -> None:
-    """Final metrics as ``<prefix>_<name>`` and the per-object tables as artifacts."""
+    """Final metrics as ``<prefix>_<name>`` and the per-object tables as artifacts; the confusion matrix also as
+    an MLflow table (``mlflow ui`` shows it) and a heatmap."""
     tracker.log_metrics({f"{prefix}_{k}": v for k, v in evaluation.metrics.items()})
     tracker.log_text(evaluation.ranked, f"{prefix}_ranked_rooms.txt")
     tracker.log_table(evaluation.per_object, f"{prefix}_per_object.csv")
-    tracker.log_table(evaluation.confusion, f"{prefix}_confusion.csv", index=True)
+    confusion = evaluation.confusion.rename_axis("true room")
+    tracker.log_table(confusion, f"{prefix}_confusion.csv", index=True)
+    tracker.client.log_table(tracker.run_id, confusion.reset_index(), f"{prefix}_confusion.json")
+    tracker.log_figure(confusion_figure(confusion, f"{prefix}: true room vs top-1 room"), f"{prefix}_confusion.png")
     if evaluation.notes:
         tracker.log_text("\n".join(evaluation.notes) + "\n", f"{prefix}_notes.txt")
 

@@ -17,6 +17,7 @@ defaults:
   - train: default
   - inference: nodes
   - extract: default
+  - debug: null        # debug=fast: a few epochs in a scratch store (conf/debug/)
 
 seed: 0
 images: null  # an IRONA-style image folder (<object>/<image>.<ext>), shared by extraction and features=images

@@ -145,7 +145,7 @@ def test_images_from_a_synthetic_tree_to_a_prediction(user):
     for run in image_runs:
         assert user.tags(run["run_uuid"])["cg.features.random_init"] == "true"
         assert user.metric(run["run_uuid"], "test_n_objects") == 12
-        assert user.metric(run["run_uuid"], "split_test") == 2 * 12  # 6 images -> 3:1:2
+        assert user.tags(run["run_uuid"])["cg.split.test"] == str(2 * 12)  # 6 images -> 3:1:2
     user.run("python -m cg.report --out {}".format(user.home / "image-reports"))
     page = (user.home / "image-reports" / "images.md").read_text()
     for table in ("Table II", "Table III", "Table IV"):

@@ -10,6 +10,7 @@ import math
 import typing
 from pathlib import Path
 
+import yaml
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -22,7 +23,7 @@ from omegaconf.errors import OmegaConfBaseException
 from cg.config.schemas import Config
 from cg.errors import ConfigError
 
-__all__ = ["CONF", "ConfigError", "compose", "validate"]
+__all__ = ["CONF", "ConfigError", "compose", "default_choices", "validate"]
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
@@ -38,6 +39,12 @@ def compose(overrides: list[str], with_hydra: bool = False, conf: Path = CONF) -
             return hydra_compose("config", overrides=list(overrides), return_hydra_config=with_hydra)
     finally:
         restore_gh_from_backup(backup)
+
+
+def default_choices(conf: Path = CONF) -> dict[str, str]:
+    """The option each config group takes when the command line names none (``conf/config.yaml``'s defaults)."""
+    defaults = yaml.safe_load((conf / "config.yaml").read_text()).get("defaults", [])
+    return {group: option for entry in defaults if isinstance(entry, dict) for group, option in entry.items()}
 
 
 def validate(cfg: DictConfig) -> Config:

@@ -65,12 +65,23 @@ class EvaluateSchema:
         one_of("evaluate.ties", self.ties, TIE_POLICIES)
 
 
+GROUPS = ("paths", "tracking", "evaluate", "method", "encoder", "arch", "features", "protocol", "edges", "model",
+          "loss", "sampling", "train", "inference", "extract")
+
+
+def known_groups(key: str, groups: list[str]) -> None:
+    unknown = [g for g in groups if g not in GROUPS]
+    expect(not unknown, key, groups, f"config groups among {', '.join(GROUPS)}")
+
+
 @dataclass
 class MethodSchema:
     name: str = MISSING
+    groups: List[str] = field(default_factory=list)  # the groups it reads: a run logs them, reports compare them
     prepare: Target = field(default_factory=dict)  # cfg -> the job a run executes
 
     def check(self) -> None:
+        known_groups("method.groups", self.groups)
         has_target("method.prepare", self.prepare)
 
 
@@ -101,8 +112,10 @@ class ArchSchema:
 @dataclass
 class FeaturesSchema:
     source: Target = field(default_factory=dict)
+    groups: List[str] = field(default_factory=list)  # the groups the source reads besides its own
 
     def check(self) -> None:
+        known_groups("features.groups", self.groups)
         has_target("features.source", self.source)
 
 

@@ -15,7 +15,7 @@ class Evaluation:
 
     metrics: dict[str, float]
     per_object: pd.DataFrame
-    ranked: str  # "object: room, room, ..." lines, best room first
+    ranked: str  # "object: room, [true room], ..." lines, best room first
     confusion: pd.DataFrame
     notes: list[str] = field(default_factory=list)
 
@@ -40,7 +40,8 @@ def evaluate(
         **{f"hit{k}": metrics.hit_at_k(scores, truth, k, ties) for k in (1, 3, 5)},
         "rr": metrics.reciprocal_rank(scores, truth, ties),
     })
-    ranked = "\n".join(f"{o}: " + ", ".join(rooms[i] for i in row) for o, row in zip(objects, order))
+    ranked = "\n".join(f"{o}: " + ", ".join(f"[{rooms[i]}]" if truth[n, i] else rooms[i] for i in row)
+                       for n, (o, row) in enumerate(zip(objects, order)))
     confusion = pd.DataFrame(metrics.confusion(scores, truth), index=rooms, columns=rooms)
     summary = metrics.summarize(scores, truth, ties)
     # every tie policy's Hit@k is logged too, so a report can show how much the policy matters

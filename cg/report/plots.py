@@ -1,11 +1,9 @@
 """The sweep figure: val mAP of every trial against T and K, as deterministic PNG bytes."""
 from __future__ import annotations
 
-import io
-
 import pandas as pd
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+
+from cg.evaluate.figures import new_figure, png
 
 PANELS = (("T", "T (loss.temperature), log scale", True), ("K", "K (sampling.k)", False))
 
@@ -30,14 +28,11 @@ def sweep_png(points: pd.DataFrame, title: str) -> bytes:
 
     Agg on a figure of its own (no pyplot state), fixed size and dpi, no software or date in the metadata.
     """
-    figure = Figure(figsize=(8, 3.2), dpi=100)
-    FigureCanvasAgg(figure)
+    figure = new_figure(8, 3.2)
     axes = figure.subplots(1, 2, sharey=True)
     for ax, (column, label, log) in zip(axes, PANELS):
         panel(ax, points, column, label, log)
     axes[0].set_ylabel("val mAP (best_val_mAP)")
     figure.suptitle(title)
     figure.tight_layout()
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", metadata={"Software": None})
-    return buffer.getvalue()
+    return png(figure)

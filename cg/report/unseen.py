@@ -63,11 +63,11 @@ def build(inputs: Inputs) -> Page:
 
 def annotation_agreement(runs: pd.DataFrame) -> str:
     """How the room with the best-scored receptacle in Housekeep's annotations agrees with the released truth."""
-    column = "metrics.annotation_gt_agree"
+    column = "tags.cg.annotation_gt.agree"
     if runs.empty or column not in runs or runs[column].dropna().empty:
         return ""
     run = runs.dropna(subset=[column]).iloc[-1]
-    agree, n = int(run[column]), int(run["metrics.annotation_gt_n"])
+    agree, n = int(float(run[column])), int(float(run["tags.cg.annotation_gt.n"]))
     return ("## Annotations vs the released ground truth\n\n"
             f"The paper derives each object's room from Housekeep's annotations (the room holding the "
             f"highest positive-scored receptacle). That room equals the released ground truth "

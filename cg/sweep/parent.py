@@ -48,9 +48,13 @@ class Tracking:
             self.client.set_terminated(run.info.run_id, "FAILED")
 
     def close_parent(self, run_id: str, study: Study, best: FrozenTrial, objective: str) -> None:
-        """Record the best trial and the trial counts per state (``n_complete``, ``n_pruned``, ``n_fail``)
-        on the parent and end it FINISHED (a later, larger --n-trials reopens it)."""
+        """Record the best trial and its values (tags ``sweep.best.<key>``) and the trial counts per state
+        (``n_complete``, ``n_pruned``, ``n_fail``) on the parent and end it FINISHED (a later, larger
+        --n-trials reopens it)."""
+        # tags, not params: a resumed study may find a better trial, and MLflow never changes a param
         self.client.set_tag(run_id, "sweep.best_trial", str(best.number))
+        for key, value in best.params.items():
+            self.client.set_tag(run_id, f"sweep.best.{key}", str(value))
         self.client.log_metric(run_id, objective, best.value)
         for state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL):
             count = len(study.get_trials(deepcopy=False, states=(state,)))

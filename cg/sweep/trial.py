@@ -65,7 +65,7 @@ class Objective:
         tags = {"mlflow.parentRunId": self.parent_run_id, "cg.role": "trial", "sweep.study": name,
                 "sweep.trial": str(trial.number)}
         metrics = TrialMetrics(trial)
-        run(cfg, RunContext(tags, {"sweep.study": name, "sweep.trial": trial.number}, metrics))
+        run(cfg, RunContext(tags, {"sweep.study": name, "sweep.trial": trial.number}, metrics, f"{name}#{trial.number}"))
         if self.spec.objective not in metrics.latest:
             raise SweepError(f"{self.spec.path}: objective: the run logged no {self.spec.objective} "
                              "(sweeps need a trained method, e.g. method=clipgraphs)")

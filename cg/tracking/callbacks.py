@@ -29,6 +29,19 @@ def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) ->
         client.set_tag(parent, f"{FAILED_JOB_TAG}{hydra.job.num}", line[:5000])
 
 
+def jobs_table(client, experiment_id: str, parent: str) -> str:
+    """The multirun's jobs, one line each: name, status, test mAP, run id; then the parent's id."""
+    jobs = client.search_runs([experiment_id], f"tags.`mlflow.parentRunId` = '{parent}'", max_results=50000,
+                              order_by=["attributes.start_time ASC"])
+    width = max([len(run.info.run_name or "") for run in jobs] + [4])
+    lines = [f"{'job':<{width}}  {'status':<8}  test mAP  run id"]
+    for run in jobs:
+        value = run.data.metrics.get("test_mAP")
+        shown = f"{value:.4f}" if value is not None else "-"
+        lines.append(f"{run.info.run_name or '':<{width}}  {run.info.status:<8}  {shown:>8}  {run.info.run_id}")
+    return "\n".join([*lines, f"{len(jobs)} jobs under the parent run {parent}"])
+
+
 class ParentRunCallback(Callback):
     """Opens a parent run when a multirun starts and ends it when the multirun ends: FINISHED, or FAILED
     (with a tag per failed job) when a job failed; FAILED too when the multirun itself stops early.
@@ -64,11 +77,13 @@ class ParentRunCallback(Callback):
         """End the parent; returns whether any job failed."""
         if self.run_id is None:
             return False
-        client, _ = open_store(config.tracking.uri, config.tracking.experiment)
+        client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
         failed = sorted(k for k in client.get_run(self.run_id).data.tags if k.startswith(FAILED_JOB_TAG))
         if failed:
             client.set_tag(self.run_id, "cg.failed_jobs", ",".join(k.removeprefix(FAILED_JOB_TAG) for k in failed))
         client.set_terminated(self.run_id, "FAILED" if failed or early else "FINISHED")
+        if not early:
+            print(jobs_table(client, experiment_id, self.run_id))
         os.environ.pop(PARENT_RUN_ENV, None)
         self.run_id = None
         return bool(failed)

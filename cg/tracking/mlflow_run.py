@@ -5,6 +5,7 @@ and a failure anywhere marks the run FAILED before the exception travels on.
 """
 from __future__ import annotations
 
+import getpass
 import os
 import subprocess
 import tempfile
@@ -17,11 +18,13 @@ from pathlib import Path
 import mlflow
 import pandas as pd
 import torch
-from mlflow.entities import Metric, Param
+from mlflow.entities import Metric, Param, RunTag
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
+from cg.config import default_choices
 from cg.tracking.liveness import process_tags
+from cg.tracking.params import run_name, run_params
 from cg.tracking.store import open_store
 
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
@@ -43,6 +46,7 @@ class RunContext:
     tags: dict[str, str] = field(default_factory=dict)
     params: dict[str, object] = field(default_factory=dict)
     on_metrics: MetricsListener | None = None
+    name: str | None = None  # instead of the name the config gives (a sweep trial: study#number)
 
 
 class Tracker:
@@ -79,8 +83,10 @@ class Tracker:
             self.client.log_batch(self.run_id, params=params[start:start + _BATCH])
 
     def set_tags(self, values: dict[str, object]) -> None:
-        for key, value in values.items():
-            self.client.set_tag(self.run_id, key, str(value))
+        """Constants of the run (counts, provenance): tags, one write for all of them."""
+        tags = [RunTag(key, str(value)[:5000]) for key, value in values.items()]
+        for start in range(0, len(tags), _BATCH):
+            self.client.log_batch(self.run_id, tags=tags[start:start + _BATCH])
 
     def log_text(self, text: str, path: str) -> None:
         self.client.log_text(self.run_id, text, path)
@@ -102,20 +108,12 @@ class Tracker:
         return tempfile.TemporaryDirectory(prefix="cg-artifacts-")
 
 
-def flatten(cfg: DictConfig) -> dict[str, object]:
-    """The resolved config as ``{"dotted.key": value}``, lists kept whole."""
-    flat: dict[str, object] = {}
-
-    def walk(node, prefix: str) -> None:
-        for key, value in node.items():
-            name = f"{prefix}{key}"
-            if isinstance(value, dict):
-                walk(value, name + ".")
-            else:
-                flat[name] = value
-
-    walk(OmegaConf.to_container(cfg, resolve=True), "")
-    return flat
+def source_tags(commit: str, source: str = "cg.run") -> dict[str, str]:
+    """What ``mlflow ui`` shows as a run's Source, User and Git Commit (MLflow's fluent API would set them)."""
+    tags = {"mlflow.source.name": source, "mlflow.source.type": "LOCAL", "mlflow.user": getpass.getuser()}
+    if commit != "unknown":
+        tags["mlflow.source.git.commit"] = commit.removesuffix("-dirty")
+    return tags
 
 
 def git_commit(cwd: Path | None = None) -> str:
@@ -140,16 +138,17 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     mlflow.set_tracking_uri(cfg.tracking.uri)  # artifact helpers used inside the run (log_figure) read it
     client, experiment_id = open_store(cfg.tracking.uri, cfg.tracking.experiment)
     # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
-    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job", "cg.threads": str(torch.get_num_threads()),
-            **process_tags()}
+    commit = git_commit()
+    tags = {"cg.command": command, "cg.commit": commit, "cg.role": "job", "cg.threads": str(torch.get_num_threads()),
+            **process_tags(), **source_tags(commit)}
     if os.environ.get(PARENT_RUN_ENV):
         tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
     tags.update(context.tags)
-    name = "-".join(choices[g] for g in ("method", "encoder", "arch") if g in choices and _relevant(cfg, g))
-    run = client.create_run(experiment_id, tags=tags, run_name=name or None)
+    name = context.name or run_name(cfg, choices, default_choices())
+    run = client.create_run(experiment_id, tags=tags, run_name=name)
     tracker = Tracker(client, run.info.run_id, context.on_metrics, run.info.run_name)
     try:
-        tracker.log_params({**flatten(cfg), **choices, **context.params})
+        tracker.log_params({**run_params(cfg, choices), **context.params})
         tracker.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
         if hydra_dir is not None and hydra_dir.is_dir():
             tracker.log_dir(hydra_dir, "hydra")
@@ -165,8 +164,3 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
         tracker.flush()  # metrics still batched are written whatever the outcome
         client.set_terminated(run.info.run_id, status)
 
-
-def _relevant(cfg: DictConfig, group: str) -> bool:
-    """The run name shows the encoder only for baselines and the arch only for the others."""
-    method = cfg.method.name
-    return group == "method" or (group == "encoder") == (method == "baseline")

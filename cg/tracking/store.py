@@ -28,6 +28,8 @@ from cg.errors import UserError
 from cg.tracking.liveness import reap
 
 SCHEMA_LOGGERS = ("mlflow.store.db.utils", "alembic.runtime.migration")
+# MLflow 3's UI opens an experiment of this kind on its training runs (otherwise on the GenAI tracing page)
+EXPERIMENT_TAGS = {"mlflow.experimentKind": "custom_model_development"}
 
 
 def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowClient, str]:
@@ -42,6 +44,8 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
         if found is None and not create:
             raise UserError(f"tracking URI {uri}: no experiment {experiment!r} in this store")
         experiment_id = found.experiment_id if found else _create(client, experiment, path)
+        if found is not None and found.tags.get("mlflow.experimentKind") is None:
+            client.set_experiment_tag(experiment_id, "mlflow.experimentKind", EXPERIMENT_TAGS["mlflow.experimentKind"])
         if path is not None:
             use_wal(path)
     reap(client, experiment_id, by=" ".join(["python", *sys.argv]))
@@ -88,7 +92,7 @@ def _create(client: MlflowClient, experiment: str, path: Path | None) -> str:
     """A new experiment; a sqlite store keeps its artifacts beside the database, wherever the command ran."""
     location = (path.resolve().parent / "mlruns" / experiment).as_uri() if path is not None else None
     try:
-        return client.create_experiment(experiment, artifact_location=location)
+        return client.create_experiment(experiment, artifact_location=location, tags=EXPERIMENT_TAGS)
     except MlflowException:  # another process of a server store created it first
         found = client.get_experiment_by_name(experiment)
         if found is None:

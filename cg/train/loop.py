@@ -71,7 +71,7 @@ def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optim
     result = FitResult(0, validate(model), 0)
     log({"val_mAP": result.best_val}, 0)
     best_state, stale = copy.deepcopy(model.state_dict()), 0
-    progress = tqdm(range(1, cfg.epochs + 1), desc="train", leave=False, disable=not cfg.progress)
+    progress = tqdm(range(1, cfg.epochs + 1), desc="train", disable=not cfg.progress)
     for epoch in progress:
         values = {"train_loss": train_step(model, graph, sampler, loss_fn, optimizer, generator)}
         if epoch % cfg.eval_every == 0 or epoch == cfg.epochs:

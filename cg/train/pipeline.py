@@ -70,13 +70,17 @@ def prepare_zero_shot(cfg: DictConfig) -> Job:
     s = setup(cfg)
 
     def job(tracker) -> Evaluation:
-        tracker.set_tags(s.features.tags)
-        tracker.log_metrics({f"split_{k}": v for k, v in s.split.sizes().items()})
+        tracker.set_tags({**s.features.tags, **split_tags(s)})
         x, node_object = s.queries(s.split.test, cfg.inference.query)
         objects, scores = object_scores(cosine_scores(x, s.features.rooms), node_object)
         return s.evaluate(objects, scores, cfg.evaluate.ties)
 
     return job
+
+
+def split_tags(s: Setup) -> dict[str, int]:
+    """The split's node counts: constants of the config and the data, so tags, not metrics."""
+    return {f"cg.split.{name}": n for name, n in s.split.sizes().items()}
 
 
 def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator) -> KnowledgeGraph:
@@ -91,7 +95,7 @@ def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[
     notes, rooms = data.housekeep_annotations(), data.rooms()
     recep_room = np.array([rooms.index(room) for room, _ in notes.receptacles])
     best = best_room(notes.ranks, recep_room, len(rooms))[[notes.objects.index(o) for o in objects]]
-    return {f"annotation_gt_{k}": float(v) for k, v in agreement_with(best, object_room.numpy()).items()}
+    return {f"cg.annotation_gt.{k}": round(float(v), 6) for k, v in agreement_with(best, object_room.numpy()).items()}
 
 
 def make_model(cfg: DictConfig):
@@ -124,9 +128,8 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
         return affinities(model, graph, *s.queries(nodes, cfg.inference.query), cfg.inference.rooms)
 
     def job(tracker) -> Evaluation:
-        tracker.set_tags(s.features.tags)
-        tracker.log_metrics({**graph.counts, **{f"split_{k}": v for k, v in s.split.sizes().items()},
-                             **annotation_agreement(s.features.objects, s.object_room)})
+        tracker.set_tags({**s.features.tags, **split_tags(s), **{f"cg.graph.{k}": v for k, v in graph.counts.items()},
+                          **annotation_agreement(s.features.objects, s.object_room)})
         validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
         result = fit(model, graph, sampler, loss_fn, optimizer, cfg.train, validate, tracker.log_metrics, generator)
         tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val,

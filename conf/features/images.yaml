@@ -3,3 +3,4 @@
 source:
   _target_: cg.features.sources.ImageStoreFeatures
   store: ${extract.store}
+groups: [extract]  # groups these features read besides their own

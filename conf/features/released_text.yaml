@@ -2,3 +2,4 @@
 source:
   _target_: cg.features.sources.ReleasedText
   embeddings: ${arch.released_text}
+groups: []  # groups these features read besides their own

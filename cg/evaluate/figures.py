@@ -1,0 +1,45 @@
+"""Figures of one evaluation (the confusion heatmap), drawn without pyplot's global state, and the PNG bytes of
+any figure: fixed size and dpi, no software or date in the metadata, so the same data gives the same bytes."""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+
+def new_figure(width: float, height: float) -> Figure:
+    figure = Figure(figsize=(width, height), dpi=100)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def png(figure: Figure) -> bytes:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", metadata={"Software": None})
+    return buffer.getvalue()
+
+
+def confusion_figure(confusion: pd.DataFrame, title: str) -> Figure:
+    """Heatmap of ``confusion`` ``(R, R)``: rows the true room, columns the top-1 room, each cell its count
+    (row-normalised colours, so rooms with few objects read as clearly as the big ones)."""
+    counts = confusion.to_numpy()
+    share = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+    figure = new_figure(8, 7)
+    ax = figure.subplots()
+    image = ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
+    ax.set_xticks(range(len(confusion.columns)), [str(c) for c in confusion.columns], rotation=70, ha="right",
+                  fontsize=7)
+    ax.set_yticks(range(len(confusion.index)), [str(r) for r in confusion.index], fontsize=7)
+    for (row, column), count in np.ndenumerate(counts):
+        if count:
+            ax.text(column, row, str(count), ha="center", va="center", fontsize=6,
+                    color="white" if share[row, column] > 0.5 else "black")
+    ax.set_xlabel("top-1 room")
+    ax.set_ylabel("true room")
+    ax.set_title(title)
+    figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="share of the true room's objects")
+    figure.tight_layout()
+    return figure
