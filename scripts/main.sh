@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Build (or reuse) the environment, fetch and verify the data, run the main job, write reports/.
+set -euo pipefail
 source "$(dirname "$0")/env.sh"
+cd "$(dirname "$0")/.."
 python -m cg.data fetch
 # Table I, GPT-3 (Table V) and Housekeep's matrices
 python -m cg.run -m method=baseline \

@@ -1,7 +1,8 @@
-"""Per-image feature cache that makes extraction resumable.
+"""Feature cache that makes extraction resumable: images by content, text prompts by their words.
 
-``<folder>/<shard>.safetensors`` holds tensors named by image content hash (sha256 hex), each a (d,)
-float32 feature, with header metadata ``{"encoder": <encoder key>}``. A shard is written atomically
+``<folder>/<shard>.safetensors`` holds tensors named by image content hash (sha256 hex) or prompt key
+(``cg.features.encoders.prompt_key``), each a (d,) float32 feature, with header metadata
+``{"encoder": <encoder key>}``. A shard is written atomically
 after every encoded batch, so an interrupted run loses at most one batch, and a rerun encodes only
 images whose bytes are not cached yet for this (model, weights, precision, image size).
 """

@@ -13,10 +13,12 @@ from typing import Any, Callable
 import open_clip
 import torch
 import torch.nn.functional as F
+from tqdm import tqdm
 from huggingface_hub import constants as hub_constants
 
 from cg.data.errors import DataError
 from cg.data.safe_pickle import load_tensors
+from cg.features.cache import FeatureCache
 from cg.features.errors import FeatureError
 from cg.features.store import store_stem
 
@@ -83,20 +85,38 @@ class ClipEncoder:
             features = self.model.encode_image(batch.to(self.device))
         return F.normalize(features.float(), dim=-1).cpu()
 
-    def encode_texts(self, names: list[str], templates: list[str], batch_size: int) -> torch.Tensor:
-        """(N, d) float32 unit rows: per name, the mean of its unit prompt embeddings, renormalised."""
+    def encode_texts(self, names: list[str], templates: list[str], batch_size: int,
+                     cache: FeatureCache | None = None) -> torch.Tensor:
+        """(N, d) float32 unit rows: per name, the mean of its unit prompt embeddings, renormalised.
+
+        With ``cache``, a prompt already encoded by this encoder is read from it, and new ones are added
+        batch by batch (an interrupted run keeps what it encoded)."""
         prompts = [template.format(render_name(name)) for name in names for template in templates]
-        rows = []
-        for start in range(0, len(prompts), batch_size):
-            tokens = self.tokenizer(prompts[start:start + batch_size]).to(self.device)
-            with torch.inference_mode(), self._autocast():
-                rows.append(F.normalize(self.model.encode_text(tokens).float(), dim=-1).cpu())
-        per_prompt = torch.cat(rows).view(len(names), len(templates), -1)
+        keys = [prompt_key(prompt) for prompt in prompts]
+        found = {key: cache.get(key) for key in set(keys)} if cache is not None else {}
+        pending = sorted({p for p, k in zip(prompts, keys) if found.get(k) is None})
+        with tqdm(total=len(pending), unit="prompt", desc="text", disable=None if pending else True) as bar:
+            for start in range(0, len(pending), batch_size):
+                batch = pending[start:start + batch_size]
+                tokens = self.tokenizer(batch).to(self.device)
+                with torch.inference_mode(), self._autocast():
+                    rows = F.normalize(self.model.encode_text(tokens).float(), dim=-1).cpu()
+                encoded = {prompt_key(prompt): row for prompt, row in zip(batch, rows)}
+                found.update(encoded)
+                if cache is not None:
+                    cache.add(encoded)
+                bar.update(len(batch))
+        per_prompt = torch.stack([found[key] for key in keys]).view(len(names), len(templates), -1)
         return F.normalize(per_prompt.mean(dim=1), dim=-1)
 
     def _autocast(self) -> AbstractContextManager:
         dtype = AUTOCAST_DTYPES.get(self.precision)
         return torch.autocast(self.device.type, dtype=dtype) if dtype else nullcontext()
+
+
+def prompt_key(prompt: str) -> str:
+    """A prompt's key in the feature cache, apart from image content hashes."""
+    return hashlib.sha256(b"prompt\0" + prompt.encode()).hexdigest()
 
 
 def render_name(name: str) -> str:

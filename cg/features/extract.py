@@ -120,14 +120,15 @@ def _extract(cfg: DictConfig) -> ExtractSummary:
     settings = _Settings.of(cfg)
     found = discover_images(settings.images, set(settings.objects) if settings.objects else None, settings.mapping)
     encoder = load_encoder(encoder_spec(cfg))
-    rooms = encoder.encode_texts(settings.rooms, settings.templates["room_templates"], settings.batch_size)
+    cache = FeatureCache(settings.cache_dir / encoder.key, encoder.key)
+    rooms = encoder.encode_texts(settings.rooms, settings.templates["room_templates"], settings.batch_size, cache)
     if cfg.arch.dim is not None and rooms.shape[1] != cfg.arch.dim:
         raise FeatureError(f"arch.dim={cfg.arch.dim}, but {cfg.arch.model} gives {rooms.shape[1]}-d features")
-    cache = FeatureCache(settings.cache_dir / encoder.key, encoder.key)
     rows, encoded, skipped = _encode_images(found.entries, encoder, cache, settings)
     if not rows:
         raise FeatureError(f"images={settings.images}: none of the {len(found.entries)} images could be read")
-    features = _assemble(rows, rooms, encoder, settings, settings.objects or sorted({e.object for e in found.entries}))
+    features = _assemble(rows, rooms, encoder, settings, settings.objects or sorted({e.object for e in found.entries}),
+                         cache)
     summary = ExtractSummary(store_path(cfg, encoder.weights_id), len(rows), encoded, len(rows) - encoded, skipped,
                              found.skipped_folders, found.ignored_files)
     write_store(summary.store, features)
@@ -140,7 +141,7 @@ def _extract(cfg: DictConfig) -> ExtractSummary:
 
 
 def _assemble(rows: list[_Prepared], rooms: torch.Tensor, encoder: ClipEncoder, settings: _Settings,
-              object_names: list[str]) -> ImageFeatures:
+              object_names: list[str], cache: FeatureCache) -> ImageFeatures:
     """The store's content: image rows in discovery order, room text (R, d), object text (O, d), provenance."""
     templates = settings.templates
     return ImageFeatures(
@@ -148,7 +149,7 @@ def _assemble(rows: list[_Prepared], rooms: torch.Tensor, encoder: ClipEncoder, 
         image_objects=[row.entry.object for row in rows], image_ids=[row.entry.image_id for row in rows],
         image_hashes=[row.content_hash for row in rows], image_splits=[row.entry.split for row in rows],
         rooms=rooms, room_names=settings.rooms,
-        object_text=encoder.encode_texts(object_names, templates["object_templates"], settings.batch_size),
+        object_text=encoder.encode_texts(object_names, templates["object_templates"], settings.batch_size, cache),
         object_names=object_names,
         meta={**encoder.meta(), "dim": rooms.shape[1], **templates, "source": "extract",
               "images": settings.images, "mapping": settings.mapping, "image_hashes": "sha256 of the image file"},

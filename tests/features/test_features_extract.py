@@ -160,3 +160,19 @@ def test_random_init_is_seeded_and_leaves_the_global_rng_alone(tiny_model):
     second = load_encoder(EncoderSpec(tiny_model, seed=5, device="cpu"))
     assert all(torch.equal(a, b) for a, b in zip(first.model.state_dict().values(),
                                                  second.model.state_dict().values()))
+
+
+def test_prompt_embeddings_are_cached_per_encoder(tiny_model, tmp_path):
+    from cg.features.cache import FeatureCache
+
+    encoder = load_encoder(EncoderSpec(tiny_model, device="cpu"))
+    templates = ["a photo of a {}.", "the {} in a house."]
+    first = encoder.encode_texts(["apple", "bowl"], templates, 3, FeatureCache(tmp_path, encoder.key))
+    encoded, real = [], encoder.model.encode_text
+    encoder.model.encode_text = lambda tokens: encoded.append(len(tokens)) or real(tokens)
+    again = encoder.encode_texts(["apple", "bowl"], templates, 3, FeatureCache(tmp_path, encoder.key))
+    assert encoded == [] and torch.equal(again, first)  # every prompt read back from the shards on disk
+    more = encoder.encode_texts(["towel", "apple"], templates, 3, FeatureCache(tmp_path, encoder.key))
+    assert encoded == [2] and torch.equal(more[1], first[0])  # only towel's two prompts were new
+    uncached = encoder.encode_texts(["apple", "bowl"], templates, 3)
+    assert torch.allclose(uncached, first, atol=1e-6)
