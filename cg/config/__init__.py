@@ -23,7 +23,7 @@ from omegaconf.errors import OmegaConfBaseException
 from cg.config.schemas import Config
 from cg.errors import ConfigError
 
-__all__ = ["CONF", "ConfigError", "compose", "default_choices", "validate"]
+__all__ = ["CONF", "ConfigError", "check_targets", "compose", "default_choices", "project_targets", "validate"]
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
@@ -45,6 +45,39 @@ def default_choices(conf: Path = CONF) -> dict[str, str]:
     """The option each config group takes when the command line names none (``conf/config.yaml``'s defaults)."""
     defaults = yaml.safe_load((conf / "config.yaml").read_text()).get("defaults", [])
     return {group: option for entry in defaults if isinstance(entry, dict) for group, option in entry.items()}
+
+
+def project_targets(conf: Path = CONF) -> frozenset[str]:
+    """Every ``_target_`` an option file of ``conf/`` names: what a config rebuilt from a run's record may call."""
+    found: set[str] = set()
+
+    def walk(node: object) -> None:
+        if isinstance(node, dict):
+            found.update(v for k, v in node.items() if k == "_target_" and isinstance(v, str))
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    for path in conf.rglob("*.yaml"):
+        walk(yaml.safe_load(path.read_text()))
+    return frozenset(found)
+
+
+def check_targets(cfg: DictConfig, source: str, allowed: frozenset[str]) -> None:
+    """Refuse a config that names a ``_target_`` outside ``allowed`` (before anything is built from it)."""
+    plain = OmegaConf.to_container(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=False)
+    stack = [plain]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            target = node.get("_target_")
+            if target is not None and target not in allowed:
+                raise ConfigError(f"{source}: refused _target_={target!r}: not one of the project's own config options")
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
 
 
 def validate(cfg: DictConfig) -> Config:

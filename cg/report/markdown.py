@@ -90,11 +90,27 @@ def provenance(runs: pd.DataFrame, parents: dict[str, ParentRun]) -> str:
         f"{dates.min():%Y-%m-%d %H:%M} to {dates.max():%Y-%m-%d %H:%M} UTC, at commit(s) "
         + (", ".join(f"`{c}`" for c in commits) or "unknown") + ".",
         "",
+        *machines(runs),
         "Commands:",
         "",
         *commands(runs, parents),
     ]
     return "\n".join(lines) + "\n"
+
+
+def machines(runs: pd.DataFrame) -> list[str]:
+    """The machines and thread counts the runs ran with (tags ``cg.machine``, ``cg.threads``), and a warning
+    when there is more than one machine: their numbers may differ in the last digits."""
+    column, threads = "tags.cg.machine", "tags.cg.threads"
+    if column not in runs or runs[column].dropna().empty:
+        return ["Machine: not recorded (runs older than the machine tags).", ""]
+    found = runs.groupby([runs[column].fillna("not recorded"),
+                          runs[threads].fillna("?") if threads in runs else "?"]).size()
+    lines = [f"- {machine}, {n_threads} thread(s): {n} runs" for (machine, n_threads), n in sorted(found.items())]
+    names = runs[column].dropna().unique()
+    head = (f"Machines: {len(names)} (their float rounding can differ, so numbers may move in the last digits "
+            "between them; `python -m cg.rerun` checks a store):" if len(names) > 1 else "Machine:")
+    return [head, "", *lines, ""]
 
 
 def missing_section(missing: list[str]) -> str:

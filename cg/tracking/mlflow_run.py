@@ -24,6 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from cg.config import default_choices
 from cg.tracking.liveness import process_tags
+from cg.tracking.machine import machine_tags
 from cg.tracking.params import run_name, run_params
 from cg.tracking.store import open_store
 
@@ -140,7 +141,7 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
     commit = git_commit()
     tags = {"cg.command": command, "cg.commit": commit, "cg.role": "job", "cg.threads": str(torch.get_num_threads()),
-            **process_tags(), **source_tags(commit)}
+            **process_tags(), **source_tags(commit), **machine_tags()}
     if os.environ.get(PARENT_RUN_ENV):
         tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
     tags.update(context.tags)

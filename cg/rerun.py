@@ -1,0 +1,144 @@
+"""``python -m cg.rerun``: rerun finished runs of a store, each with its own command, seed and thread count, into
+a scratch store, and say which numbers came out the same.
+
+    python -m cg.rerun --page unseen.md            # the runs a report page is built from
+    python -m cg.rerun --run RUN_ID [--run ...]    # given runs
+    python -m cg.rerun --all --sample 10           # 10 of the store's job runs, drawn with --seed
+
+A run is rebuilt from its ``cg.command`` (the overrides it ran with) on this checkout's ``conf/``; a config
+naming a ``_target_`` that no option of ``conf/`` names is refused. Prints one line per run (exact, or the
+largest |difference| and its metric), both machines and commits, and exits 1 when any number differs.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import shlex
+import sys
+from dataclasses import dataclass
+
+import torch
+from mlflow.entities import Run
+from mlflow.tracking import MlflowClient
+
+from cg.config import check_targets, compose, project_targets, validate
+from cg.errors import UserError, reported
+from cg.outputs import output_root
+from cg.tracking import RunContext
+from cg.tracking.store import open_store
+
+PREFIX = ["python", "-m", "cg.run"]
+RERUN_TAG = "cg.rerun_of"  # on a rerun: the id of the run it repeats
+
+
+@dataclass(frozen=True)
+class Comparison:
+    name: str
+    run_id: str
+    diffs: dict[str, float]  # metric -> |original - rerun|, over the metrics both logged
+    machines: tuple[str, str]
+    commits: tuple[str, str]
+
+    @property
+    def exact(self) -> bool:
+        return all(d == 0 for d in self.diffs.values())
+
+
+def overrides_of(run: Run) -> list[str]:
+    command = shlex.split(run.data.tags.get("cg.command", ""))
+    if command[:3] != PREFIX:
+        raise UserError(f"run {run.info.run_id}: its cg.command {' '.join(command)!r} is not a python -m cg.run job")
+    return command[3:]
+
+
+def rerun(run: Run, into: str, allowed: frozenset[str]) -> Run:
+    """Run ``run``'s command again, with its thread count, into the store ``into``; returns the new run."""
+    from cg.run import run as run_job  # noqa: PLC0415 - the job machinery, only when something reruns
+    from cg.sweep.compose import prepare_job
+
+    full = compose([*overrides_of(run), f"tracking.uri={into}", "train.progress=false"], with_hydra=True)
+    check_targets(full, f"run {run.info.run_id}", allowed)
+    task = prepare_job(full, output_root() / "rerun" / run.info.run_id, 0)
+    validate(task)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(int(run.data.tags.get("cg.threads", threads)))
+    try:
+        run_job(task, RunContext(tags={RERUN_TAG: run.info.run_id}))
+    finally:
+        torch.set_num_threads(threads)
+    client = MlflowClient(into)
+    experiment = client.get_experiment_by_name(task.tracking.experiment).experiment_id
+    return client.search_runs([experiment], f"tags.`{RERUN_TAG}` = '{run.info.run_id}'",
+                              order_by=["attributes.start_time DESC"], max_results=1)[0]
+
+
+def compare(original: Run, again: Run) -> Comparison:
+    shared = sorted(set(original.data.metrics) & set(again.data.metrics))
+    diffs = {key: abs(original.data.metrics[key] - again.data.metrics[key]) for key in shared}
+    tags = lambda key: (original.data.tags.get(key, "?"), again.data.tags.get(key, "?"))  # noqa: E731
+    return Comparison(original.info.run_name, original.info.run_id, diffs, tags("cg.machine"), tags("cg.commit"))
+
+
+def chosen_runs(client: MlflowClient, experiment_id: str, args: argparse.Namespace) -> list[Run]:
+    if args.run:
+        return [client.get_run(run_id) for run_id in args.run]
+    if args.page:
+        return [client.get_run(run_id) for run_id in page_runs(args.tracking_uri, args.experiment, args.page)]
+    found = client.search_runs([experiment_id], "attributes.status = 'FINISHED' and tags.`cg.role` = 'job'",
+                               max_results=50000, order_by=["attributes.start_time ASC"])
+    return found
+
+
+def page_runs(uri: str, experiment: str, page: str) -> list[str]:
+    """The run ids a report page is built from."""
+    from cg.report.__main__ import BUILDERS, inputs
+
+    given = inputs(uri, experiment)
+    for build in BUILDERS:
+        built = build(given)
+        if built.name == page:
+            return [] if built.used.empty else list(built.used["run_id"])
+    raise UserError(f"--page {page}: expected one of {', '.join(b(given).name for b in BUILDERS)}")
+
+
+def line(c: Comparison) -> str:
+    if c.exact:
+        verdict = f"exact ({len(c.diffs)} metrics)"
+    else:
+        metric = max(c.diffs, key=c.diffs.get)
+        verdict = f"DIFFERS: max |diff| {c.diffs[metric]:.3g} ({metric}; {sum(d > 0 for d in c.diffs.values())} metrics)"
+    machines = c.machines[0] if c.machines[0] == c.machines[1] else f"{c.machines[0]} -> {c.machines[1]}"
+    commits = c.commits[0][:12] if c.commits[0] == c.commits[1] else f"{c.commits[0][:12]} -> {c.commits[1][:12]}"
+    return f"{c.name} {c.run_id}: {verdict} | machine {machines} | commit {commits}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cg.rerun", description=__doc__.splitlines()[0])
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--run", action="append", help="a run id (repeat for more)")
+    which.add_argument("--page", help="the runs a report page is built from, e.g. unseen.md")
+    which.add_argument("--all", action="store_true", help="every finished job run of the store")
+    parser.add_argument("--sample", type=int, help="rerun this many of them, drawn at random with --seed")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
+    parser.add_argument("--experiment", default="clipgraphs")
+    parser.add_argument("--into", help="the scratch store (default: sqlite under outputs/rerun)")
+    args = parser.parse_args(argv)
+    with reported():
+        client, experiment_id = open_store(args.tracking_uri, args.experiment, create=False)
+        runs = chosen_runs(client, experiment_id, args)
+        if args.sample is not None:
+            runs = random.Random(args.seed).sample(runs, min(args.sample, len(runs)))
+        into = args.into or f"sqlite:///{(output_root() / 'rerun' / 'mlflow.db').resolve()}"
+        allowed, results = project_targets(), []
+        for number, run in enumerate(runs, 1):
+            results.append(compare(run, rerun(run, into, allowed)))
+            print(f"[{number}/{len(runs)}] {line(results[-1])}", flush=True)
+    exact = sum(r.exact for r in results)
+    print(f"{exact} of {len(results)} runs reproduced exactly (reruns in {into})")
+    return 0 if exact == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""``python -m cg.rerun`` finds a run whose numbers no longer come out of its own command."""
+from __future__ import annotations
+
+from mlflow.tracking import MlflowClient
+
+from tests.cli import User, one_line_error
+
+
+def test_a_perturbed_run_is_found_and_the_others_reproduce(real_data, tmp_path):
+    user = User(tmp_path)
+    user.run("python -m cg.run -m method=baseline encoder=vit,glove")
+    user.run("python -m cg.run train.epochs=6 train.tsne=false train.progress=false")
+    runs = {r["name"]: r["run_uuid"] for r in user.runs("name not like 'multirun%'")}
+    assert sorted(runs) == ["baseline·glove", "baseline·vit", "gcn·vit·s0"]
+    client = MlflowClient(user.uri)
+    perturbed = runs["gcn·vit·s0"]
+    client.log_metric(perturbed, "test_mAP", user.metric(perturbed, "test_mAP") + 0.01, step=1)  # a drifted number
+
+    done = user.run("python -m cg.rerun --all", expect=1)
+    lines = {line.split()[2].rstrip(":"): line for line in done.stdout.splitlines() if line.startswith("[")}
+    assert lines[perturbed].split(": ", 1)[1].startswith("DIFFERS: max |diff| 0.01 (test_mAP; 1 metrics)")
+    for name in ("baseline·vit", "baseline·glove"):
+        assert ": exact (" in lines[runs[name]]
+        machine = lines[runs[name]].split("| machine ")[1].split(" | ")[0]
+        assert " -> " not in machine  # the same machine on both sides, named once
+    assert done.stdout.strip().splitlines()[-1].startswith("2 of 3 runs reproduced exactly")
+    reruns = User(tmp_path / "outputs" / "rerun").runs()  # the scratch store, not the user's
+    assert len(reruns) == 3 and len(user.runs()) == 4
+
+    page = user.run("python -m cg.rerun --page baselines.md --sample 1 --seed 3")
+    assert page.stdout.strip().splitlines()[-1].startswith("1 of 1 runs reproduced exactly")
+
+
+def test_a_command_naming_a_foreign_target_is_refused(real_data, tmp_path):
+    user = User(tmp_path)
+    user.run("python -m cg.run method=baseline encoder=vit")
+    (run,) = user.runs()
+    MlflowClient(user.uri).set_tag(run["run_uuid"], "cg.command",
+                                   "python -m cg.run method=baseline encoder.source._target_=os.system")
+    done = user.run(f"python -m cg.rerun --run {run['run_uuid']}", expect=None)
+    one_line_error(done, f"run {run['run_uuid']}: refused _target_='os.system'")
