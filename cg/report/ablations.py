@@ -5,8 +5,9 @@ import pandas as pd
 
 from cg.report import grids
 from cg.report.defaults import ablation_grids, options
-from cg.report.markdown import fmt_mean_std, signed, table
+from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
+from cg.report.plots import lines_png
 from cg.report.runs import mean_std, per_seed, select
 
 AXES = [  # (title, the param that varies)
@@ -53,9 +54,9 @@ def rows_of(cells: dict[str, pd.DataFrame], default: str) -> list[dict]:
         test = mean_std(runs, "test_mAP")
         gain = "-" if base is None or test is None or value == default else signed(test[0] - base[0])
         rows.append({"option": value + (" (default)" if value == default else ""),
-                     "test mAP": fmt_mean_std(test), "Δ mAP vs default": gain,
-                     "test Hit@1": fmt_mean_std(mean_std(runs, "test_hit1")),
-                     "val mAP": fmt_mean_std(mean_std(runs, "best_val_mAP"))})
+                     "test mAP": fmt_seeds(test), "Δ mAP vs default": gain,
+                     "test Hit@1": fmt_seeds(mean_std(runs, "test_hit1")),
+                     "val mAP": fmt_seeds(mean_std(runs, "best_val_mAP"))})
     return rows
 
 
@@ -72,13 +73,30 @@ def missing_of(title: str, axis: str, cells: dict, wanted: list[str], grid: str 
     return lines
 
 
-def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFrame], list[str]]:
+def curve(cells: dict[str, pd.DataFrame], metric: str) -> pd.DataFrame:
+    """``x, mean, std, n`` of ``metric`` over seeds, one row per numeric option that has runs."""
+    rows = [(float(value), *stats) for value, runs in cells.items() if (stats := mean_std(runs, metric))]
+    return pd.DataFrame(rows, columns=["x", "mean", "std", "n"])
+
+
+def figure_of(title: str, axis: str, cells: dict[str, pd.DataFrame]) -> dict[str, bytes]:
+    """A numeric axis as lines: test and val mAP against its values (T on a log scale)."""
+    curves = {"test mAP": curve(cells, "test_mAP"), "val mAP (selection)": curve(cells, "best_val_mAP")}
+    name = f"ablation_{axis.replace('.', '_')}.png"
+    return {name: lines_png(curves, f"{axis} ({title.split(':')[0]})", f"{title}, other axes at the paper setting",
+                            log_x=axis == "loss.temperature")}
+
+
+def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFrame], list[str], dict[str, bytes]]:
     defaults = inputs.defaults
     default = f"{defaults[axis]:g}" if numeric(defaults, axis) else str(defaults[axis])
     cells = value_runs(inputs.runs, defaults, axis)
     wanted, grid = candidates(defaults, axis)
     body = table(rows_of(cells, default)) if cells else "_No runs at the paper setting._\n"
-    return f"## {title} (`{axis}`)\n\n{body}", list(cells.values()), missing_of(title, axis, cells, wanted, grid)
+    figures = figure_of(title, axis, cells) if cells and numeric(defaults, axis) else {}
+    body += "".join(f"\n![{title}: mAP against {axis}]({name})\n" for name in figures)
+    return (f"## {title} (`{axis}`)\n\n{body}", list(cells.values()), missing_of(title, axis, cells, wanted, grid),
+            figures)
 
 
 def setting(defaults: dict) -> str:
@@ -89,14 +107,16 @@ def build(inputs: Inputs) -> Page:
     sections = ["Each table varies one axis; every other axis stays at the paper setting "
                 f"({setting(inputs.defaults)}). Mean ± std over seeds (n=seeds); val mAP is the model-selection "
                 "score. Sweep trials are not counted here (see sweeps.md).\n"]
-    used, missing = [], []
+    used, missing, figures = [], [], {}
     for title, axis in AXES:
-        text, runs, absent = section(inputs, title, axis)
+        text, runs, absent, drawn = section(inputs, title, axis)
         sections.append(text)
         used += runs
         missing += absent
-    full, full_runs = grids.full_grid_section(inputs)
+        figures.update(drawn)
+    full, full_runs, heatmaps = grids.full_grid_section(inputs)
     sections += [s for s in (full, grids.walltime_section(inputs)) if s]
     used.append(full_runs)
+    figures.update(heatmaps)
     return Page("ablations.md", "Ablations: one axis at a time", "one table per ablation axis (loss, edges, sampling, model, K, T)",
-                used_runs(used), sections, missing)
+                used_runs(used), sections, missing, figures)

@@ -61,7 +61,8 @@ def build(inputs: Inputs) -> Page:
     sections = [
         "## Table I: language embeddings (cosine similarity of object and room names)\n",
         table([comparison_row(label, cells[enc], paper["table1"].get(enc)) for label, enc in TABLE1]),
-        f"Missing cells (`-`) are runs not made yet: `{TABLE1_COMMAND}`.\n",
+        *([f"Missing cells (`-`) are runs not made yet: `{TABLE1_COMMAND}`.\n"]
+          if any(cells[enc].empty for _, enc in TABLE1) else []),
         "### GloVe ties\n",
         "mAP follows scikit-learn (tied scores share one threshold). Hit@k depends on how ties are broken; "
         "our headline uses the expected value over random tie orders. All four policies:\n",

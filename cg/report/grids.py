@@ -9,6 +9,7 @@ import pandas as pd
 from cg.report.defaults import grid_axes
 from cg.report.markdown import fmt, fmt_mean_std, table
 from cg.report.page import Inputs
+from cg.report.plots import heatmaps_png
 from cg.report.runs import ParentRun, mean_std, select
 
 FULL = "full"
@@ -39,11 +40,25 @@ def walltime_section(inputs: Inputs) -> str:
             "that ran it; jobs run as the command says (`hydra/launcher=parallel`: 2 at a time).\n\n" + table(rows))
 
 
-def full_grid_section(inputs: Inputs) -> tuple[str, pd.DataFrame]:
-    """Per-axis means over the ``+ablation=full`` runs and the grid's best configuration by val mAP."""
+def heatmaps(runs: pd.DataFrame, axes: list[str]) -> dict[str, bytes]:
+    """Mean val mAP (the selection metric) and test mAP over the grid, for the first two axes against each
+    other and the last two against each other, each cell averaging the other axes' combinations."""
+    pairs = [tuple(axes[i:i + 2]) for i in range(0, len(axes) - 1, 2)]
+    panels = []
+    for rows, columns in pairs:
+        for metric, label in (("best_val_mAP", "val mAP"), ("test_mAP", "test mAP")):
+            grid = runs.pivot_table(index=f"params.{rows}", columns=f"params.{columns}",
+                                    values=f"metrics.{metric}", aggfunc="mean")
+            panels.append((f"{label}: {rows} x {columns}", grid.rename_axis(index=rows, columns=columns)))
+    return {"ablation_full_grid.png": heatmaps_png(panels, "The full grid, averaged over the other axes")}
+
+
+def full_grid_section(inputs: Inputs) -> tuple[str, pd.DataFrame, dict[str, bytes]]:
+    """Per-axis means over the ``+ablation=full`` runs, heatmaps of axis pairs, and the grid's best
+    configuration by val mAP."""
     runs = select(inputs.runs, ablation=FULL)
     if runs.empty:
-        return "", runs
+        return "", runs, {}
     axes = grid_axes(FULL)
     parts = [f"## The full grid (`+ablation={FULL}`): {len(runs)} runs\n\n"
              "Each row averages the grid's runs with that option over every combination of the other axes "
@@ -59,4 +74,6 @@ def full_grid_section(inputs: Inputs) -> tuple[str, pd.DataFrame]:
     chosen = " ".join(f"{a}={best[f'params.{a}']}" for a in axes)
     parts.append(f"Best configuration by val mAP: `{chosen}` (seed {best.get('params.seed', '-')}): val mAP "
                  f"{fmt(best['metrics.best_val_mAP'])}, test mAP {fmt(best.get('metrics.test_mAP'))}.\n")
-    return "\n".join(parts), runs
+    figures = heatmaps(runs, axes) if len(axes) >= 2 else {}
+    parts += [f"![the full grid as heatmaps]({name})\n" for name in figures]
+    return "\n".join(parts), runs, figures

@@ -147,7 +147,9 @@ def test_ablation_rows(reports):
     assert cells(loss, "clipgraphs (default)")[1] == f"{np.mean(seeds):.3f} ± {np.std(seeds, ddof=1):.3f} (n=3)"
     k = page.split("## K")[1].split("##")[0]
     assert [c[0] for c in (cells(k, "10"), cells(k, "32"))] == ["10 (default)", "32"]
-    assert cells(k, "32")[1] == "0.800 ± 0.000 (n=1)"
+    assert cells(k, "32")[1] == "0.800"  # one seed: its value, no ± 0.000 (n=1)
+    assert "![K: negatives per sample: mAP against sampling.k](ablation_sampling_k.png)" in k
+    assert (reports[0] / "ablation_sampling_k.png").read_bytes().startswith(b"\x89PNG")
     missing = page.split("## Missing cells")[1]
     model_line = next(line for line in missing.splitlines() if line.startswith("- Model:"))
     assert "`gat`" in model_line and "`gcn`" not in model_line and "python -m cg.run -m model=" in model_line
@@ -164,6 +166,8 @@ def test_full_grid_means_per_axis_best_by_val_and_wall_time(reports):
     assert cells(model, "mlp") == ["mlp", "2", "0.350 ± 0.071 (n=2)", "0.350 ± 0.071 (n=2)"]
     assert "Best configuration by val mAP: `loss=triplet edges=binary sampling=room_anchor model=gcn`" in grid
     assert "val mAP 0.800, test mAP 0.600" in grid
+    assert "![the full grid as heatmaps](ablation_full_grid.png)" in grid
+    assert (reports[0] / "ablation_full_grid.png").read_bytes().startswith(b"\x89PNG")
     wall = page.split("## Wall time of the grids")[1]
     assert cells(wall, "`python -m cg.run -m +ablation=full")[1:] == ["4", "2.0 min", "30.0 s"]
 
