@@ -4,10 +4,12 @@ a scratch store, and say which numbers came out the same.
     python -m cg.rerun --page unseen.md            # the runs a report page is built from
     python -m cg.rerun --run RUN_ID [--run ...]    # given runs
     python -m cg.rerun --all --sample 10           # 10 of the store's job runs, drawn with --seed
+    python -m cg.rerun --page unseen.md --threads 2 train.precision=bf16   # how far numbers move when...
 
 A run is rebuilt from its ``cg.command`` (the overrides it ran with) on this checkout's ``conf/``; a config
-naming a ``_target_`` that no option of ``conf/`` names is refused. Prints one line per run (exact, or the
-largest |difference| and its metric), both machines and commits, and exits 1 when any number differs.
+naming a ``_target_`` that no option of ``conf/`` names is refused. ``--threads N`` and extra overrides change
+every rerun the same way, to measure how far numbers move. Prints one line per run (exact, or the largest
+|difference| and its metric), both machines and commits, and exits 1 when any number differs.
 """
 from __future__ import annotations
 
@@ -52,21 +54,23 @@ def overrides_of(run: Run) -> list[str]:
     return command[3:]
 
 
-def rerun(run: Run, into: str, allowed: frozenset[str]) -> Run:
-    """Run ``run``'s command again, with its thread count, into the store ``into``; returns the new run."""
+def rerun(run: Run, into: str, allowed: frozenset[str], threads: int | None = None,
+          changes: tuple[str, ...] = ()) -> Run:
+    """Run ``run``'s command again (then ``changes``) with its thread count (or ``threads``) into the store
+    ``into``; returns the new run."""
     from cg.run import run as run_job  # noqa: PLC0415 - the job machinery, only when something reruns
     from cg.sweep.compose import prepare_job
 
-    full = compose([*overrides_of(run), f"tracking.uri={into}", "train.progress=false"], with_hydra=True)
+    full = compose([*overrides_of(run), *changes, f"tracking.uri={into}", "train.progress=false"], with_hydra=True)
     check_targets(full, f"run {run.info.run_id}", allowed)
     task = prepare_job(full, output_root() / "rerun" / run.info.run_id, 0)
     validate(task)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(int(run.data.tags.get("cg.threads", threads)))
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads or int(run.data.tags.get("cg.threads", before)))
     try:
         run_job(task, RunContext(tags={RERUN_TAG: run.info.run_id}))
     finally:
-        torch.set_num_threads(threads)
+        torch.set_num_threads(before)
     client = MlflowClient(into)
     experiment = client.get_experiment_by_name(task.tracking.experiment).experiment_id
     return client.search_runs([experiment], f"tags.`{RERUN_TAG}` = '{run.info.run_id}'",
@@ -124,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
     parser.add_argument("--experiment", default="clipgraphs")
     parser.add_argument("--into", help="the scratch store (default: sqlite under outputs/rerun)")
-    args = parser.parse_args(argv)
+    parser.add_argument("--threads", type=int, help="torch threads of every rerun (default: each run's own)")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every rerun")
+    args = parser.parse_intermixed_args(argv)
     with reported():
         client, experiment_id = open_store(args.tracking_uri, args.experiment, create=False)
         runs = chosen_runs(client, experiment_id, args)
@@ -133,9 +139,16 @@ def main(argv: list[str] | None = None) -> int:
         into = args.into or f"sqlite:///{(output_root() / 'rerun' / 'mlflow.db').resolve()}"
         allowed, results = project_targets(), []
         for number, run in enumerate(runs, 1):
-            results.append(compare(run, rerun(run, into, allowed)))
+            results.append(compare(run, rerun(run, into, allowed, args.threads, tuple(args.overrides))))
             print(f"[{number}/{len(runs)}] {line(results[-1])}", flush=True)
     exact = sum(r.exact for r in results)
+    worst = {}
+    for result in results:
+        for metric, diff in result.diffs.items():
+            worst[metric] = max(worst.get(metric, 0.0), diff)
+    moved = sorted((m for m in worst if worst[m] > 0), key=lambda m: -worst[m])
+    if moved:
+        print("max |diff| per metric: " + ", ".join(f"{m} {worst[m]:.3g}" for m in moved))
     print(f"{exact} of {len(results)} runs reproduced exactly (reruns in {into})")
     return 0 if exact == len(results) else 1
 
