@@ -1,0 +1,104 @@
+"""Which runs fill a report cell: those whose logged params equal the params of the cell's recipe.
+
+A recipe is a ``python -m cg.run`` command line (its overrides); its params are what such a run logs
+(``cg.tracking.params.run_params`` of the composed config). A run belongs to the cell when every param
+matches, except those that cannot change a result: the labels and seeds that name it, where files live,
+and how progress is shown. A run that has the cell's group choices but differs anywhere else (a debugging
+run with ``train.epochs=20``, a learning rate tried once) is another configuration, never merged into it.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import pandas as pd
+from omegaconf import OmegaConf
+
+from cg.config import compose
+from cg.tracking.params import LABELS, run_params
+
+IGNORED = frozenset({*LABELS, "seed", "sweep.study", "sweep.trial", "train.progress", "train.tsne", "images",
+                     "extract.store", "features.source.store", "extract.mapping", "arch.weights"})
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A cell's command line and the params its runs log (ignored keys removed, values as MLflow stores them)."""
+
+    overrides: tuple[str, ...]
+    params: dict[str, str]
+    ignored: frozenset[str] = IGNORED  # keys that cannot change a result: IGNORED and what follows the seed
+
+    @property
+    def command(self) -> str:
+        return " ".join(["python -m cg.run", *self.overrides])
+
+
+@functools.cache
+def recipe(overrides: tuple[str, ...]) -> Recipe:
+    """The recipe of ``python -m cg.run OVERRIDES`` (composed once per report: ~0.1 s each)."""
+    full = compose(list(overrides), with_hydra=True)
+    task = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])
+    choices = {k: v for k, v in full.hydra.runtime.choices.items() if not k.startswith("hydra") and v is not None}
+    ignored = IGNORED | _from_seed(task)
+    params = {key: str(value)[:6000] for key, value in run_params(task, choices).items() if key not in ignored}
+    return Recipe(tuple(overrides), params, ignored)
+
+
+def _from_seed(task) -> set[str]:
+    """Keys whose value is interpolated from ``seed`` (e.g. ``protocol.split.seed: ${seed}``): a replicate label."""
+    plain = OmegaConf.to_container(task, resolve=False)
+    found: set[str] = set()
+
+    def walk(node: object, prefix: str) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                walk(value, f"{prefix}{key}.")
+        elif node == "${seed}":
+            found.add(prefix[:-1])
+
+    walk(plain, "")
+    return found
+
+
+def compared(runs: pd.DataFrame, cell: Recipe) -> list[str]:
+    """The param columns ``cell`` is compared on (those it does not ignore)."""
+    return [c for c in runs.columns if c.startswith("params.") and c[7:] not in cell.ignored]
+
+
+def matching(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> pd.DataFrame:
+    """The runs whose params equal ``cell``'s, keys under a ``free`` group (``"loss"`` frees ``loss`` and
+    ``loss.*``) aside; a param the recipe has and a run lacks, or the other way round, is a difference."""
+    if runs.empty:
+        return runs
+    is_free = lambda key: any(key == g or key.startswith(g + ".") for g in free)  # noqa: E731
+    mask = pd.Series(True, index=runs.index)
+    for key, value in cell.params.items():
+        if not is_free(key):
+            column = f"params.{key}"
+            mask &= runs[column].eq(value) if column in runs else False
+    for column in compared(runs, cell):
+        if column[7:] not in cell.params and not is_free(column[7:]):
+            mask &= runs[column].isna()
+    return runs[mask]
+
+
+def differences(run: pd.Series, cell: Recipe) -> list[str]:
+    """``key=value (recipe: other)`` for each compared param where ``run`` departs from ``cell``."""
+    found = []
+    keys = sorted(set(cell.params) | {c[7:] for c in compared(run.to_frame().T, cell)})
+    for key in keys:
+        ours, theirs = cell.params.get(key), run.get(f"params.{key}")
+        theirs = None if theirs is None or pd.isna(theirs) else str(theirs)
+        if ours != theirs:
+            found.append(f"`{key}={theirs}` (recipe: {ours})")
+    return found
+
+
+def near_misses(runs: pd.DataFrame, cell: Recipe, keys: tuple[str, ...]) -> pd.DataFrame:
+    """Runs with the cell's values of ``keys`` (its group choices) that do not match it: other configurations."""
+    close = runs
+    for key in keys:
+        column = f"params.{key}"
+        close = close[close[column].eq(cell.params.get(key))] if column in close else close.iloc[0:0]
+    return close.drop(matching(close, cell).index)

@@ -1,0 +1,45 @@
+"""A report cell takes a run only when its whole config is the cell's recipe (seeds, paths and progress aside)."""
+from __future__ import annotations
+
+from mlflow.tracking import MlflowClient
+
+from cg.report.recipes import differences, matching, near_misses, recipe
+from cg.report.runs import load_runs
+from cg.run import run
+from tests.conftest import compose_config
+
+
+def log(client: MlflowClient, experiment: str, params: dict[str, str]) -> str:
+    found = client.create_run(experiment, tags={"cg.role": "job"})
+    for key, value in params.items():
+        client.log_param(found.info.run_id, key, value)
+    client.log_metric(found.info.run_id, "test_mAP", 0.5)
+    client.set_terminated(found.info.run_id, "FINISHED")
+    return found.info.run_id
+
+
+def test_what_a_run_logs_is_its_recipe(real_data, tracking_uri, tmp_path):
+    run(compose_config(["method=baseline", "encoder=glove"], tmp_path, quick=False))
+    run(compose_config(["train.epochs=40", "train.tsne=false", "seed=3"], tmp_path, quick=False))
+    runs = load_runs(tracking_uri, "clipgraphs")
+    baseline, trained = runs.iloc[0], runs.iloc[1]
+    assert list(matching(runs, recipe(("method=baseline", "encoder=glove"))).run_id) == [baseline.run_id]
+    assert matching(runs, recipe(("method=baseline", "encoder=vit"))).empty
+    assert list(matching(runs, recipe(("train.epochs=40",))).run_id) == [trained.run_id]  # seed, t-SNE aside
+    assert differences(trained, recipe(("arch=vit",))) == ["`train.epochs=40` (recipe: 300)"]
+
+
+def test_a_near_miss_is_another_configuration(tracking_uri):
+    client = MlflowClient(tracking_uri)
+    experiment = client.create_experiment("clipgraphs")
+    cell = recipe(("arch=vit", "model=gcn"))
+    exact = log(client, experiment, {**cell.params, "seed": "1"})
+    debug = log(client, experiment, {**cell.params, "train.epochs": "20", "debug": "fast"})
+    extra = log(client, experiment, {**cell.params, "train.clip": "1.0"})  # a key the recipe does not have
+    other_arch = log(client, experiment, {**cell.params, "arch": "rn50"})
+    runs = load_runs(tracking_uri, "clipgraphs")
+    assert list(matching(runs, cell).run_id) == [exact]
+    assert set(near_misses(runs, cell, ("method", "arch", "model")).run_id) == {debug, extra}
+    assert other_arch not in set(near_misses(runs, cell, ("method", "arch", "model")).run_id)
+    free = matching(runs, cell, free=("arch",))
+    assert set(free.run_id) == {exact, other_arch}  # a free group may take any value
