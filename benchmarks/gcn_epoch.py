@@ -80,7 +80,7 @@ def generate(objects: int, images: int, rooms: int, dim: int, seed: int, overrid
     object_room = torch.multinomial(shares, objects, replacement=True, generator=generator)
     object_room[: min(rooms, objects)] = torch.randperm(rooms, generator=generator)[:objects]  # none empty
     node_object = torch.arange(objects).repeat_interleave(images)
-    node_object = node_object[clique_order(object_room[node_object])]  # as cg.train.pipeline.make_graph does
+    node_object = node_object[clique_order(object_room[node_object])]  # as cg.train.trainer.make_graph does
     pos, neg = torch.rand(2, objects, rooms, generator=generator).numpy()
     x_objects = torch.randn(len(node_object), dim, generator=generator)
     x_rooms = torch.randn(rooms, dim, generator=generator)

@@ -13,6 +13,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
+from cg.train.checks import check_methods
 
 
 def _positive(name: str, value: float) -> None:
@@ -69,6 +70,17 @@ class TrainSchema:
 
 
 @dataclass
+class CrossValidationSchema:
+    _target_: str = MISSING
+    folds: int = 5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.folds < 2:
+            raise ValueError(f"selection.folds={self.folds}: expected >= 2")
+
+
+@dataclass
 class EdgesSchema:
     spec: EdgeSpec = field(default_factory=EdgeSpec)
     negative_weights: str = "clamp"
@@ -82,7 +94,8 @@ class EdgesSchema:
             raise ValueError(f"edges.min_agreement={self.min_agreement}: expected a fraction in (0, 1]")
 
 
-SCHEMAS = {"sampling": SamplingSchema, "loss": LossSchema, "train": TrainSchema, "edges": EdgesSchema}
+SCHEMAS = {"sampling": SamplingSchema, "loss": LossSchema, "train": TrainSchema, "edges": EdgesSchema,
+           "selection": CrossValidationSchema}
 
 
 def register_schemas() -> None:
@@ -94,10 +107,12 @@ def register_schemas() -> None:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Range checks of the schema'd groups; raises ValueError naming the key, the value and what was expected."""
+    """Range checks of the schema'd groups and the checks across groups of :mod:`cg.train.checks`; raises
+    ValueError naming the key, the value and what was expected."""
     for group in SCHEMAS:
         if group in cfg:
             OmegaConf.to_object(cfg[group])
+    check_methods(cfg)
 
 
 register_schemas()

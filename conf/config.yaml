@@ -10,6 +10,8 @@ defaults:
   - arch: vit          # CLIP backbone: vit | rn50 | convnext
   - features: released_text
   - protocol: unseen
+  - selection: val    # how settings are chosen without the test objects: val | cv
+  - labels: released  # the training objects' rooms: released | housekeep_top | housekeep_soft
   - edges: paper
   - model: gcn
   - loss: clipgraphs

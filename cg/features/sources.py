@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 
 from cg import data
 
@@ -30,6 +31,7 @@ class NodeFeatures:
     room_names: list[str]
     description: str
     tags: dict[str, str] = field(default_factory=dict)  # provenance a run records as MLflow tags
+    blocks: list[tuple[str, slice]] | None = None  # concatenated backbones: each one's name and feature columns
 
     @property
     def nodes_per_object(self) -> torch.Tensor:
@@ -38,15 +40,30 @@ class NodeFeatures:
 
 @dataclass
 class ReleasedText:
-    """One node per object: the released CLIP text embedding of its name (rooms: of the room name)."""
+    """One node per object: the released CLIP text embedding of its name (rooms: of the room name).
 
-    embeddings: str
+    Several embedding names (an ensemble ``arch``) concatenate their unit-normalised rows, each scaled by
+    ``1/sqrt(k)``: a concatenated row has unit norm and its cosine is the mean of the backbones' cosines.
+    ``blocks`` then says which columns came from which backbone.
+    """
+
+    embeddings: str | list[str]
 
     def __call__(self, cfg=None) -> NodeFeatures:
-        objects, rooms = data.text_embeddings(self.embeddings)
-        names = data.objects()
-        return NodeFeatures(objects, torch.arange(len(names)), [None] * len(names), rooms, objects,
-                            names, data.rooms(), f"released text embeddings {self.embeddings}")
+        names = [self.embeddings] if isinstance(self.embeddings, str) else list(self.embeddings)
+        loaded = [data.text_embeddings(name) for name in names]
+        if len(loaded) == 1:
+            (objects, rooms), blocks = loaded[0], None
+        else:
+            scale = len(loaded) ** -0.5
+            objects, rooms = (torch.cat([F.normalize(part[i].float(), dim=1) * scale for part in loaded], dim=1)
+                              for i in (0, 1))
+            ends = torch.cumsum(torch.tensor([part[0].shape[1] for part in loaded]), 0).tolist()
+            blocks = [(name, slice(end - part[0].shape[1], end)) for name, part, end in zip(names, loaded, ends)]
+        objects_names = data.objects()
+        return NodeFeatures(objects, torch.arange(len(objects_names)), [None] * len(objects_names), rooms, objects,
+                            objects_names, data.rooms(), f"released text embeddings {' + '.join(names)}",
+                            blocks=blocks)
 
 
 @dataclass
@@ -65,6 +82,9 @@ class ImageStoreFeatures:
         from cg.features.extract import extract_features, store_path
         from cg.features.store import read_store
 
+        if cfg.arch.model is None:
+            raise ValueError(f"arch={cfg.arch.name} combines backbones and has no image encoder; "
+                             "features=images needs one backbone (arch=vit, rn50 or convnext)")
         skipped = extract_features(cfg).skipped if cfg.images else []
         path = Path(self.store) if self.store else store_path(cfg)
         if not path.is_file():

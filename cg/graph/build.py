@@ -21,13 +21,12 @@ def edge_spec(cfg: DictConfig) -> EdgeSpec:
 
 
 def annotation_scores(objects: list[str], min_agreement: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """Positive and negative soft scores ``(len(objects), R)`` from Housekeep's annotations."""
+    """Positive and negative soft scores ``(len(objects), R)`` from Housekeep's annotations of ``objects``."""
     notes = data.housekeep_annotations()
     rooms = data.rooms()
     recep_room = np.array([rooms.index(room) for room, _ in notes.receptacles])
-    pos, neg = soft_scores(notes.ranks, recep_room, len(rooms), min_agreement)
-    rows = [notes.objects.index(o) for o in objects]
-    return pos[rows], neg[rows]
+    columns = [notes.objects.index(o) for o in objects]  # only these objects' annotations are read
+    return soft_scores(notes.ranks[:, columns, :], recep_room, len(rooms), min_agreement)
 
 
 def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, groups: torch.Tensor | None = None) -> Data:
@@ -83,6 +82,7 @@ def build_graph(
     table = resolve_negative_weights(table, cfg.negative_weights)
     cliques = torch.cat([object_room[node_object], torch.full((n_rooms,), -1)])  # same-room edges
     graph = to_data(torch.cat([x_objects, x_rooms]).float(), table, cfg.add_self_loops, cliques)
+    graph.room_slot = torch.cat([torch.full((n,), -1), torch.arange(n_rooms)])  # which room a node is (-1: an object)
     to_room = (table.etype == 4) & (table.src < n)
     pos_weight = torch.zeros(n)
     pos_weight[table.src[to_room]] = table.weight[to_room]

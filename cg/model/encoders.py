@@ -138,3 +138,26 @@ class PropagationEncoder(nn.Module):
             h = data.adj @ h
         z = F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)
         return _pick(z, rows)
+
+
+class RoomNodeEncoder(PropagationEncoder):
+    """Ours: learnable room nodes over :class:`PropagationEncoder`, the output residual to CLIP:
+    ``z = n(x) + a * n(Â^hops x) + offset[room]`` where ``offset (R, d)`` (zero at the start) moves each
+    room node of the training graph (``data.room_slot``, -1 for object nodes) away from its CLIP text
+    embedding. Untrained, this is zero-shot CLIP; queries (no room slot) keep their CLIP direction.
+    ``train.weight_decay`` pulls the offsets back to 0, i.e. the rooms back to CLIP.
+    """
+
+    def __init__(self, in_dim: int, n_rooms: int = 17, hops: int = 1, init_mix: float = 0.0):
+        super().__init__(in_dim, hops, init_mix)
+        self.offset = nn.Parameter(torch.zeros(n_rooms, in_dim))
+
+    def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
+        """``(n, d)``, or ``(S, d)`` for the node ids ``rows (S,)``."""
+        z = super().forward(data, rows)
+        slot = getattr(data, "room_slot", None)
+        if slot is None:  # queries alone: no room among them
+            return z
+        slot = _pick(slot, rows)
+        room = slot >= 0
+        return z + torch.where(room[:, None], self.offset[slot.clamp(min=0)], torch.zeros((), dtype=z.dtype))

@@ -69,6 +69,7 @@ def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optim
     """
     # the untrained network is a candidate too: a model that never beats its start on val keeps it
     result = FitResult(0, validate(model), 0)
+    result.history.append({"epoch": 0, "val_mAP": result.best_val})
     log({"val_mAP": result.best_val}, 0)
     best_state, stale = copy.deepcopy(model.state_dict()), 0
     progress = tqdm(range(1, cfg.epochs + 1), desc="train", leave=False, disable=not cfg.progress)
@@ -89,3 +90,10 @@ def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optim
             break
     model.load_state_dict(best_state)
     return result
+
+
+def train_for(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, epochs: int,
+              log: Callable[[dict, int], None], generator) -> None:
+    """``epochs`` optimisation steps with no validation (a refit whose length was chosen elsewhere)."""
+    for epoch in range(1, epochs + 1):
+        log({"train_loss": train_step(model, graph, sampler, loss_fn, optimizer, generator)}, epoch)

@@ -13,13 +13,12 @@ from cg import data
 from cg.evaluate.results import Evaluation, evaluate
 from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
-from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph, clique_order
 from cg.graph.soft_scores import agreement_with, best_room
-from cg.model.checkpoint import load_released
 from cg.train.artifacts import log_training_artifacts
-from cg.train.inference import affinities, object_scores
-from cg.train.loop import adam, fit, loss_function, sampler_for
+from cg.train.graph_cv import cross_validated
+from cg.train.inference import object_scores
 from cg.train.protocol import Split
+from cg.train.trainer import Trainer, make_graph, nodes_of
 
 
 @dataclass
@@ -66,11 +65,14 @@ def run_zero_shot(cfg: DictConfig, tracker) -> Evaluation:
     return s.evaluate(objects, scores, cfg.evaluate.ties)
 
 
-def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator) -> KnowledgeGraph:
-    pos, neg = annotation_scores(s.features.objects, cfg.edges.min_agreement)
-    train = s.split.train[clique_order(s.object_room[s.features.node_object[s.split.train]])]
-    return build_graph(s.features.x[train], s.features.node_object[train], s.object_room, s.features.rooms,
-                       pos, neg, cfg.edges, generator)
+def relabelled(s: Setup, known: torch.Tensor, source) -> Setup:
+    """``s`` with the rooms of the ``known`` objects taken from the label source ``source`` (conf/labels);
+    every other object, the test objects among them, keeps its released room (what it is scored on).
+    Soft labels count by their best room (``cg.train.checks`` refuses them for graphs before a run)."""
+    names = [s.features.objects[i] for i in known.tolist()]
+    object_room = s.object_room.clone()
+    object_room[known] = source(names, s.object_room[known], len(s.features.room_names)).argmax(dim=1)
+    return Setup(s.features, s.split, object_room, np.eye(s.truth.shape[1], dtype=bool)[object_room.numpy()])
 
 
 def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[str, float]:
@@ -81,37 +83,27 @@ def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[
     return {f"annotation_gt_{k}": float(v) for k, v in agreement_with(best, object_room.numpy()).items()}
 
 
-def make_model(cfg: DictConfig):
-    model = instantiate(cfg.model.net)
-    if cfg.model.init == "released":
-        load_released(model, data.released_checkpoint())
-    elif cfg.model.init is not None:
-        raise ValueError(f"model.init={cfg.model.init!r}: expected null or 'released'")
-    return model
-
-
 def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
-    """Train the graph network on the training graph, select on val mAP, evaluate the test queries."""
+    """Train the graph network on the training graph, choose its epoch by ``selection=`` (val: early
+    stopping on val mAP; cv: k folds over the train and val objects, then a refit), evaluate the test queries."""
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
     tracker.set_tags(s.features.tags)
-    graph = make_graph(cfg, s, generator)
-    tracker.log_metrics({**graph.counts, **{f"split_{k}": v for k, v in s.split.sizes().items()},
+    tracker.log_metrics({**{f"split_{k}": v for k, v in s.split.sizes().items()},
                          **annotation_agreement(s.features.objects, s.object_room)})
-    model = make_model(cfg)
-    sampler = sampler_for(cfg.sampling, graph)
-    optimizer = adam(model, cfg.train)
-
-    def scores_of(model, nodes):
-        return affinities(model, graph, *s.queries(nodes, cfg.inference.query), cfg.inference.rooms)
-
-    validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
-    result = fit(model, graph, sampler, loss_function(cfg.loss), optimizer, cfg.train, validate,
-                 tracker.log_metrics, generator)
-    tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val, "epochs_run": result.epochs_run})
-    objects, scores = scores_of(model, s.split.test)
+    plan = instantiate(cfg.selection)(s.split, s.features.node_object)
+    s = relabelled(s, plan.known, instantiate(cfg.labels))
+    if plan.cv:
+        trainer = cross_validated(cfg, s, plan, tracker, generator)
+    else:
+        trainer = Trainer(cfg, s, make_graph(cfg, s, generator, nodes_of(s, plan.final)))
+        result = trainer.fit(nodes_of(s, plan.rounds[0][1]), cfg.train, tracker.log_metrics, generator)
+        tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val,
+                             "epochs_run": result.epochs_run})
+    tracker.log_metrics(trainer.graph.counts)
+    objects, scores = trainer.scores(s.split.test)
     evaluation = s.evaluate(objects, scores, cfg.evaluate.ties)
-    log_training_artifacts(tracker, cfg, model, graph, s, objects, scores)
+    log_training_artifacts(tracker, cfg, trainer.model, trainer.graph, s, objects, scores)
     return evaluation

@@ -7,7 +7,7 @@ from mlflow.tracking import MlflowClient
 from cg import data
 from cg.model.checkpoint import load_released
 from cg.run import run
-from cg.train.pipeline import make_model
+from cg.train.trainer import make_model
 from tests.conftest import compose_config
 
 

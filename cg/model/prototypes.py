@@ -1,0 +1,90 @@
+"""A table of room prototypes that starts at the CLIP room text embeddings (anchored prototypes, WiSE-FT).
+
+The table ``W (R, d)`` scores a query ``x (d,)`` by ``x W^T / T (+ b)``; it starts at the room embeddings
+``W0`` (zero-shot CLIP) and is trained with cross-entropy over the rooms on the training objects, plus
+``pull * ||W - W0||^2`` (anchored prototypes). WiSE-FT trains with ``pull = 0`` and interpolates the
+weights, ``W0 + alpha (W - W0)``.
+
+Many problems (folds x candidate settings) are fitted at once: ``weights (P, n)`` says which of the ``n``
+training rows each problem fits (and how much), ``temperature``/``pull`` ``(P,)`` its settings. The
+cross-entropy's gradient lies in the row space of the training features and the pull's in ``W - W0``,
+so ``W - W0`` never leaves that space: it is fitted as ``delta (P, R, m)`` in an orthonormal basis
+``(d, m)`` of it (``m <= n``), exactly, at a fraction of the cost of the full table. Adam runs in that
+basis (Adam is not rotation invariant, so the basis is part of the method: the right singular vectors of
+the training features, in decreasing order).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+
+@dataclass(frozen=True)
+class Table:
+    """Fitted tables of P problems: ``W_p = W0 + delta_p basis^T``; scores ``x W_p^T / T_p + bias_p``.
+
+    rooms ``(R, d)`` = W0; basis ``(d, m)`` orthonormal; delta ``(P, R, m)``; bias ``(P, R)``;
+    temperature ``(P,)``.
+    """
+
+    rooms: Tensor
+    basis: Tensor
+    delta: Tensor
+    bias: Tensor
+    temperature: Tensor
+
+    def logits(self, x: Tensor) -> Tensor:
+        """Scores ``(P, q, R)`` of queries ``x (q, d)`` (unit-normalised first, as the training rows)."""
+        return _logits(F.normalize(x.float(), dim=1), self.rooms, self.basis, self.delta, self.bias, self.temperature)
+
+    def interpolated(self, alpha: Tensor) -> Table:
+        """WiSE-FT: the tables ``W0 + alpha_p (W_p - W0)`` (bias scaled alike) for ``alpha (P,)``."""
+        return replace(self, delta=self.delta * alpha[:, None, None], bias=self.bias * alpha[:, None])
+
+
+def span_basis(x: Tensor, tolerance: float = 1e-6) -> Tensor:
+    """``(d, m)`` orthonormal basis of the row space of ``x (n, d)``: its right singular vectors whose
+    singular value exceeds ``tolerance`` times the largest (``m <= min(n, d)``)."""
+    _, s, vh = torch.linalg.svd(x.double(), full_matrices=False)
+    return vh[s > s[0] * tolerance].T.float().contiguous()
+
+
+def _logits(x: Tensor, rooms: Tensor, basis: Tensor, delta: Tensor, bias: Tensor, temperature: Tensor) -> Tensor:
+    """``(P, q, R)``: ``(x W0^T + (x basis) delta^T) / T + bias`` for unit rows ``x (q, d)``."""
+    zero_shot = x @ F.normalize(rooms.float(), dim=1).T  # (q, R)
+    moved = torch.einsum("qm,prm->pqr", x @ basis, delta)
+    return (zero_shot[None] + moved) / temperature[:, None, None] + bias[:, None, :]
+
+
+def fit_table(x: Tensor, targets: Tensor, rooms: Tensor, weights: Tensor, temperature: Tensor, pull: Tensor,
+              steps: int, lr: float, bias: bool = False) -> Table:
+    """Fit P anchored tables by full-batch Adam from ``W = W0`` (``delta = 0``, ``bias = 0``).
+
+    Args: x ``(n, d)`` training rows (unit-normalised here); targets ``(n, R)`` room distributions (one-hot
+    or soft); rooms ``(R, d)`` = W0; weights ``(P, n)`` >= 0, each problem's weight of each row (0: not
+    fitted; rows of a problem are averaged by it); temperature, pull ``(P,)``; ``steps`` Adam steps of
+    ``lr``; ``bias``: also learn a free ``(R,)`` offset per problem (a room prior).
+    Loss of problem p: ``sum_i w_pi CE_i / sum_i w_pi + pull_p ||delta_p||^2`` (``= pull ||W - W0||^2``).
+    """
+    if weights.dim() != 2 or weights.shape[1] != len(x) or targets.shape != (len(x), len(rooms)):
+        raise ValueError(f"x {tuple(x.shape)}, targets {tuple(targets.shape)}, weights {tuple(weights.shape)}: "
+                         "expected (n, d), (n, R), (P, n)")
+    x = F.normalize(x.float(), dim=1)
+    basis = span_basis(x)
+    problems = len(weights)
+    delta = torch.zeros(problems, len(rooms), basis.shape[1], requires_grad=True)
+    offset = torch.zeros(problems, len(rooms), requires_grad=bias)
+    share = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)  # (P, n)
+    optimizer = torch.optim.Adam([delta, offset] if bias else [delta], lr=lr)
+    temperature, pull, targets = temperature.float(), pull.float(), targets.float()
+    for _ in range(steps):
+        optimizer.zero_grad()
+        log_p = torch.log_softmax(_logits(x, rooms, basis, delta, offset, temperature), dim=2)  # (P, n, R)
+        cross_entropy = -(log_p * targets[None]).sum(dim=2)  # (P, n)
+        loss = (share * cross_entropy).sum() + (pull * delta.pow(2).sum(dim=(1, 2))).sum()
+        loss.backward()
+        optimizer.step()
+    return Table(rooms.float(), basis, delta.detach(), offset.detach(), temperature)

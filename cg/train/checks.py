@@ -1,0 +1,28 @@
+"""Checks across config groups for the unseen-category methods, run by ``cg.config.validate`` before any
+MLflow run exists: each raises ValueError naming the key, the value and what was expected."""
+from __future__ import annotations
+
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from cg.train.selection import candidates
+
+ADAPTER_METHODS = "method=prototypes|wise|cache"
+
+
+def check_methods(cfg: DictConfig) -> None:
+    """``method.search`` is a grid of numbers; soft labels and averaged ensembles need an adapter method."""
+    adapter = "adapter" in cfg.method
+    if adapter:
+        candidates(OmegaConf.to_container(cfg.method.search, resolve=True))
+    combine = OmegaConf.select(cfg, "arch.combine", default="concat")
+    if combine not in ("concat", "mean"):
+        raise ValueError(f"arch.combine={combine!r}: expected 'concat' or 'mean'")
+    if cfg.method.name != "clipgraphs" or adapter:
+        return
+    if combine == "mean":
+        raise ValueError(f"arch={cfg.arch.name} averages per-backbone fits, which {ADAPTER_METHODS} do; "
+                         "a graph trains on one feature (arch=ensemble_concat)")
+    if "labels" in cfg and not instantiate(cfg.labels).hard:
+        raise ValueError("labels=housekeep_soft gives soft room scores, which " + ADAPTER_METHODS +
+                         " fit; a graph needs one room per object (labels=housekeep_top or released)")

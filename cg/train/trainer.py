@@ -1,0 +1,73 @@
+"""One trained graph model: the training graph of some nodes, the network, its sampler and optimizer."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+
+from cg import data
+from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph, clique_order
+from cg.model.checkpoint import load_released
+from cg.train.inference import affinities
+from cg.train.loop import adam, fit, loss_function, sampler_for
+
+if TYPE_CHECKING:
+    from cg.train.pipeline import Setup
+
+
+def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator, nodes: torch.Tensor | None = None) -> KnowledgeGraph:
+    """The training graph of ``nodes`` (default: the split's train nodes). Annotation soft scores are read
+    for the graph's objects only; the other objects' rows stay 0 and no edge reads them."""
+    nodes = s.split.train if nodes is None else nodes
+    nodes = nodes[clique_order(s.object_room[s.features.node_object[nodes]])]
+    objects = torch.unique(s.features.node_object[nodes])
+    pos, neg = (np.zeros((len(s.features.objects), len(s.features.room_names))) for _ in range(2))
+    pos[objects], neg[objects] = annotation_scores([s.features.objects[i] for i in objects.tolist()],
+                                                   cfg.edges.min_agreement)
+    return build_graph(s.features.x[nodes], s.features.node_object[nodes], s.object_room, s.features.rooms,
+                       pos, neg, cfg.edges, generator)
+
+
+def nodes_of(s: Setup, objects: torch.Tensor) -> torch.Tensor:
+    """Node ids ``(n,)`` of the given object indices (all of each object's nodes)."""
+    return torch.nonzero(torch.isin(s.features.node_object, objects)).flatten()
+
+
+def make_model(cfg: DictConfig):
+    model = instantiate(cfg.model.net)
+    if cfg.model.init == "released":
+        load_released(model, data.released_checkpoint())
+    elif cfg.model.init is not None:
+        raise ValueError(f"model.init={cfg.model.init!r}: expected null or 'released'")
+    return model
+
+
+@dataclass
+class Trainer:
+    """A model, its sampler and optimizer over one training graph; ``scores`` queries it as in the paper."""
+
+    cfg: DictConfig
+    s: Setup
+    graph: KnowledgeGraph
+
+    def __post_init__(self) -> None:
+        self.model = make_model(self.cfg)
+        self.sampler = sampler_for(self.cfg.sampling, self.graph)
+        self.optimizer = adam(self.model, self.cfg.train)
+        self.loss = loss_function(self.cfg.loss)
+
+    def scores(self, nodes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return affinities(self.model, self.graph, *self.s.queries(nodes, self.cfg.inference.query),
+                          self.cfg.inference.rooms)
+
+    def val_mAP(self, nodes: torch.Tensor) -> float:
+        return self.s.evaluate(*self.scores(nodes), self.cfg.evaluate.ties).metrics["mAP"]
+
+    def fit(self, val_nodes: torch.Tensor, train_cfg, log, generator):
+        """Train, validating on ``val_nodes``; the model ends at its best validation epoch."""
+        return fit(self.model, self.graph, self.sampler, self.loss, self.optimizer, train_cfg,
+                   lambda m: self.val_mAP(val_nodes), log, generator)

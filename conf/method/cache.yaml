@@ -1,0 +1,12 @@
+# Tip-Adapter's training-free cache: zero-shot logits cos(x, W0) / T plus alpha times the training
+# objects' labels weighted by exp(-beta (1 - cos(x, key))). selection= chooses alpha and beta.
+name: cache
+runner:
+  _target_: cg.train.adapt.run_adapter
+  _partial_: true
+adapter:
+  _target_: cg.model.adapters.Cache
+search:
+  alpha: [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0]
+  beta: [1.0, 3.0, 5.5, 10.0]
+  temperature: 0.01

@@ -1,0 +1,15 @@
+# Anchored room prototypes: a 17 x d table that starts at the CLIP room text embeddings, trained with
+# cross-entropy over the rooms on the training objects plus pull * ||W - W0||^2 (full-batch Adam).
+# selection= chooses pull and T among the candidates below (train and val objects only), then refits.
+name: prototypes
+runner:
+  _target_: cg.train.adapt.run_adapter
+  _partial_: true
+adapter:
+  _target_: cg.model.adapters.Prototypes
+  steps: 300
+  lr: 0.01
+  bias: false  # also learn a free per-room offset (a room prior)
+search:  # candidates, each a number or a list (a number fixes it); the first is the most zero-shot-like
+  pull: [1.0, 0.1, 0.01, 0.001, 0.0]
+  temperature: [0.05, 0.02, 0.01]
