@@ -9,9 +9,10 @@ Many problems (folds x candidate settings) are fitted at once: ``weights (P, n)`
 training rows each problem fits (and how much), ``temperature``/``pull`` ``(P,)`` its settings. The
 cross-entropy's gradient lies in the row space of the training features and the pull's in ``W - W0``,
 so ``W - W0`` never leaves that space: it is fitted as ``delta (P, R, m)`` in an orthonormal basis
-``(d, m)`` of it (``m <= n``), exactly, at a fraction of the cost of the full table. Adam runs in that
-basis (Adam is not rotation invariant, so the basis is part of the method: the right singular vectors of
-the training features, in decreasing order).
+``(d, m)`` of it (``m <= n``). The optimiser is rotation invariant (Adam whose second moment is the
+squared norm of each problem's whole gradient, :func:`norm_adam`), so this is exactly the fit of the full
+``R x d`` table, whatever the basis: in particular a problem's fit does not depend on the rows it gives
+weight 0 (a fold's held-out objects), although they are in the basis.
 """
 from __future__ import annotations
 
@@ -59,15 +60,30 @@ def _logits(x: Tensor, rooms: Tensor, basis: Tensor, delta: Tensor, bias: Tensor
     return (zero_shot[None] + moved) / temperature[:, None, None] + bias[:, None, :]
 
 
+def norm_adam(params: list[Tensor], grads: list[Tensor], state: list[tuple[Tensor, Tensor]], step: int, lr: float,
+              betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-12) -> None:
+    """One in-place step of Adam with one second moment per problem: each ``(P, ...)`` parameter moves by
+    ``lr * m / sqrt(v)`` where ``m`` is the running mean of its gradient and ``v`` of the squared norm of
+    problem p's gradient (bias-corrected). Rotation invariant within a problem; a step moves each problem's
+    parameter by about ``lr`` in norm. ``state``: per parameter ``(m like param, v (P,))``, updated."""
+    for param, grad, (m, v) in zip(params, grads, state):
+        m.mul_(betas[0]).add_(grad, alpha=1 - betas[0])
+        v.mul_(betas[1]).add_(grad.pow(2).flatten(1).sum(dim=1), alpha=1 - betas[1])
+        m_hat, v_hat = m / (1 - betas[0] ** step), v / (1 - betas[1] ** step)
+        shape = (-1,) + (1,) * (param.dim() - 1)
+        param.sub_(lr * m_hat / (v_hat.sqrt().view(shape) + eps))
+
+
 def fit_table(x: Tensor, targets: Tensor, rooms: Tensor, weights: Tensor, temperature: Tensor, pull: Tensor,
               steps: int, lr: float, bias: bool = False) -> Table:
-    """Fit P anchored tables by full-batch Adam from ``W = W0`` (``delta = 0``, ``bias = 0``).
+    """Fit P anchored tables by full-batch :func:`norm_adam` from ``W = W0`` (``delta = 0``, ``bias = 0``).
 
     Args: x ``(n, d)`` training rows (unit-normalised here); targets ``(n, R)`` room distributions (one-hot
     or soft); rooms ``(R, d)`` = W0; weights ``(P, n)`` >= 0, each problem's weight of each row (0: not
-    fitted; rows of a problem are averaged by it); temperature, pull ``(P,)``; ``steps`` Adam steps of
-    ``lr``; ``bias``: also learn a free ``(R,)`` offset per problem (a room prior).
-    Loss of problem p: ``sum_i w_pi CE_i / sum_i w_pi + pull_p ||delta_p||^2`` (``= pull ||W - W0||^2``).
+    fitted; rows of a problem are averaged by it); temperature, pull ``(P,)``; ``steps`` steps of ``lr``
+    (the norm of one step of a problem's table); ``bias``: also learn a free ``(R,)`` offset per problem
+    (a room prior). Loss of problem p: ``sum_i w_pi CE_i / sum_i w_pi + pull_p ||delta_p||^2``
+    (``= pull ||W - W0||^2``).
     """
     if weights.dim() != 2 or weights.shape[1] != len(x) or targets.shape != (len(x), len(rooms)):
         raise ValueError(f"x {tuple(x.shape)}, targets {tuple(targets.shape)}, weights {tuple(weights.shape)}: "
@@ -77,14 +93,15 @@ def fit_table(x: Tensor, targets: Tensor, rooms: Tensor, weights: Tensor, temper
     problems = len(weights)
     delta = torch.zeros(problems, len(rooms), basis.shape[1], requires_grad=True)
     offset = torch.zeros(problems, len(rooms), requires_grad=bias)
+    params = [delta, offset] if bias else [delta]
+    state = [(torch.zeros_like(p), torch.zeros(problems)) for p in params]
     share = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)  # (P, n)
-    optimizer = torch.optim.Adam([delta, offset] if bias else [delta], lr=lr)
     temperature, pull, targets = temperature.float(), pull.float(), targets.float()
-    for _ in range(steps):
-        optimizer.zero_grad()
+    for step in range(1, steps + 1):
         log_p = torch.log_softmax(_logits(x, rooms, basis, delta, offset, temperature), dim=2)  # (P, n, R)
         cross_entropy = -(log_p * targets[None]).sum(dim=2)  # (P, n)
         loss = (share * cross_entropy).sum() + (pull * delta.pow(2).sum(dim=(1, 2))).sum()
-        loss.backward()
-        optimizer.step()
+        grads = torch.autograd.grad(loss, params)
+        with torch.no_grad():
+            norm_adam(params, list(grads), state, step, lr)
     return Table(rooms.float(), basis, delta.detach(), offset.detach(), temperature)

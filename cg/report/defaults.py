@@ -15,7 +15,8 @@ from hydra.initialize import get_gh_backup, restore_gh_from_backup
 import cg.config  # noqa: F401  (registers the schemas that conf/ extends)
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-GROUPS = ("method", "arch", "features", "protocol", "inference", "edges", "model", "loss", "sampling")
+GROUPS = ("method", "arch", "features", "protocol", "selection", "labels", "inference", "edges", "model", "loss",
+          "sampling")
 NUMBERS = ("loss.temperature", "sampling.k")
 
 

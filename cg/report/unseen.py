@@ -1,64 +1,128 @@
-"""reports/unseen.md: unseen categories (Housekeep's object split), text features, per backbone."""
+"""reports/unseen.md: unseen categories, text features: every method, both selections, Housekeep's split and
+the nested cross-validation, gains over zero-shot as paired tests, and the issue's goals."""
 from __future__ import annotations
 
 import pandas as pd
 
-from cg.report.markdown import fmt_mean_std, table
+from cg.report.markdown import fmt_mean_std, signed, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.report.runs import mean_std, per_seed, select
+from cg.report.runs import mean_std
+from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, RECOMMENDED, SYSTEMS, ZERO_SHOT, System, Versus,
+                                    fold_stats, housekeep_runs, nested_runs, versus)
 
-ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
-COLUMNS = [  # (label, method, model, experiment file): what each column holds
-    ("zero-shot CLIP", "zero_shot", None, None),
-    ("CLIPGraphs as published (gcn)", "clipgraphs", "gcn", None),
-    ("no graph (mlp)", "clipgraphs", "mlp", None),
-    ("ours: residual GCN", "clipgraphs", "gcn_residual", None),
-    ("ours: propagation", "clipgraphs", "propagation", "ours_propagation"),
-]
-TEXT = {"protocol": "unseen", "features": "released_text"}
+COLUMNS = ARCHS + ENSEMBLES
+GOALS = {"gain": 0.10, "vit": 0.58, "nested_gain": 0.08}  # the issue's targets (test mAP)
 
 
 def cell_runs(runs: pd.DataFrame, defaults: dict, arch: str, method: str, model: str | None,
               experiment: str | None = None) -> pd.DataFrame:
-    """The newest run of each seed for one cell; trained cells keep the paper setting in every other axis
-    (an experiment file's cell: its runs, which may change that setting, e.g. the learning rate)."""
-    if method != "clipgraphs":
-        return per_seed(select(runs, method=method, arch=arch, **TEXT))
-    if experiment is not None:
-        return per_seed(select(runs, method=method, arch=arch, model=model, experiment=experiment, **TEXT))
-    return per_seed(select(runs, **{**defaults, **TEXT, "arch": arch, "model": model}))
+    """Housekeep's split, one run per seed, of a method (a trained one at the paper setting, or its
+    experiment file's): what the other pages compare against."""
+    params = {"method": method, **({"model": model} if model else {}), **({"experiment": experiment} if experiment else {})}
+    return housekeep_runs(runs, defaults, System("", params), arch)
 
 
 def command(arch: str, method: str, model: str | None, experiment: str | None = None) -> str:
-    if experiment is not None:
-        return f"python -m cg.run +experiment={experiment} arch={arch}"
-    if method == "clipgraphs":
-        return f"python -m cg.run arch={arch} model={model}"
-    return f"python -m cg.run method={method} arch={arch}"
+    params = {"method": method, **({"model": model} if model else {}), **({"experiment": experiment} if experiment else {})}
+    return System("", params).command(arch)
 
 
-def missing_of(cells: dict) -> list[str]:
-    return [f"{name} / {label}: no finished run in the paper setting; `{command(arch, method, model, experiment)}` "
-            "(add `seed=` values for more seeds)."
-            for name, arch in ARCHS for label, method, model, experiment in COLUMNS if cells[(arch, label)].empty]
+def _row(system: System, values: dict[str, str]) -> dict[str, str]:
+    return {"method": system.label, "selection": "-" if system is ZERO_SHOT else system.selection, **values}
+
+
+def _gain(v: Versus | None) -> str:
+    if v is None or v.test is None:
+        return "-"
+    p = "-" if pd.isna(v.test.p) else f"{v.test.p:.2g}"
+    return f"{signed(v.test.mean_diff)} (p={p})"
 
 
 def build(inputs: Inputs) -> Page:
-    cells = {(arch, label): cell_runs(inputs.runs, inputs.defaults, arch, method, model, experiment)
-             for _, arch in ARCHS for label, method, model, experiment in COLUMNS}
-    used = used_runs(list(cells.values()))
-    parts = ["Housekeep's object split (110 train / 27 val / 132 test objects), one node per object from the "
-             "released CLIP text embeddings, rooms from room-name embeddings. Mean ± std over seeds of the "
-             "test metric; model selection (early stopping) uses val mAP only.\n"]
-    for metric, title in (("test_mAP", "Test mAP"), ("test_hit1", "Test Hit@1"), ("best_val_mAP", "Val mAP (selection)")):
-        rows = [{"backbone": label, **{col: fmt_mean_std(mean_std(cells[(arch, col)], metric)) for col, *_ in COLUMNS}}
-                for label, arch in ARCHS]
-        parts += [f"## {title}\n", table(rows)]
-    parts.append(verdict(cells))
-    parts.append(annotation_agreement(used))
-    return Page("unseen.md", "Unseen categories: test objects never seen in training",
-                "unseen categories: zero-shot vs CLIPGraphs vs the no-graph ablation vs our variants",
-                used, [p for p in parts if p], missing_of(cells))
+    cache: dict = {}
+    house = {(i, arch): housekeep_runs(inputs.runs, inputs.defaults, s, arch)
+             for i, s in enumerate(SYSTEMS) for _, arch in COLUMNS if arch in s.archs}
+    nested = {(i, arch): nested_runs(inputs.runs, inputs.defaults, s, arch)
+              for i, s in enumerate(SYSTEMS) if s.nested for _, arch in COLUMNS if arch in s.archs}
+    gains = {key: versus(runs, house[(0, key[1])], cache) for key, runs in house.items() if key[0] and not runs.empty}
+    nested_gains = {key: versus(runs, nested[(0, key[1])], cache) for key, runs in nested.items()
+                    if key[0] and not runs.empty}
+    tables = [
+        ("Housekeep's split: test mAP", "mean ± std over seeds (the seed moves the cv folds and any training)",
+         lambda i, a: fmt_mean_std(mean_std(house[(i, a)], "test_mAP")), house),
+        ("Housekeep's split: test mAP gain over zero-shot",
+         "mean over the 132 test objects of the per-object AP difference (each side averaged over its seeds), "
+         "Wilcoxon signed-rank p, two-sided", lambda i, a: _gain(gains.get((i, a))), house),
+        ("Housekeep's split: selection score", "val mAP (val) or mean held-out fold mAP (cv) of the chosen "
+         "setting, train and val objects only: what chose it, not a test number",
+         lambda i, a: fmt_mean_std(mean_std(house[(i, a)], "best_val_mAP")), house),
+        (f"Nested cross-validation: test mAP over {FOLDS} outer folds",
+         f"all 269 objects in {FOLDS} seeded folds, each fold the test objects once (val: the next fold); settings "
+         "chosen inside by the method's own selection; mean ± std over (fold seed, fold) runs",
+         lambda i, a: fmt_mean_std(fold_stats(nested[(i, a)])), nested),
+        ("Nested cross-validation: test mAP gain over zero-shot",
+         "paired over every object tested (all 269 once a fold seed's five folds ran), Wilcoxon p",
+         lambda i, a: _gain(nested_gains.get((i, a))), nested),
+    ]
+    parts = [intro()]
+    for title, says, cell, frames in tables:
+        rows = [_row(s, {label: cell(i, arch) if (i, arch) in frames else "·" for label, arch in COLUMNS})
+                for i, s in enumerate(SYSTEMS) if any((i, arch) in frames for _, arch in COLUMNS)]
+        parts += [f"## {title}\n\n{says}.\n", table(rows)]
+    parts.append(goals(house, nested))
+    parts.append(annotation_agreement(used_runs(list(house.values()))))
+    missing = missing_cells(house, nested)
+    return Page("unseen.md", "Unseen categories: test objects never seen in training or selection",
+                "unseen categories: zero-shot vs CLIPGraphs vs adapters of CLIP, Housekeep's split and nested CV",
+                used_runs([*house.values(), *nested.values()]), parts, missing)
+
+
+def intro() -> str:
+    return ("One node per object from the released CLIP text embeddings, rooms from room-name embeddings. Every "
+            "method's settings are chosen without the test objects: `selection=val` on the split's val objects "
+            "(early stopping for trained graphs), `selection=cv` by 5 seeded folds over the train and val objects, "
+            "then a refit on all of them. The labels of the Housekeep-label rows come from the annotations of the "
+            "train and val objects only; test objects are always scored on the released ground truth. "
+            f"The recommended recipe (`{RECOMMENDED.command('vit')}`) was fixed by cross-validation on Housekeep's "
+            "137 train and val objects before any test number was read. `·`: not run for that column by design.\n")
+
+
+def _goal(label: str, value: float | None, target: float, what: str) -> str:
+    if value is None:
+        return f"- {label}: not run yet."
+    word = f"met ({signed(value - target)} above)" if value >= target else f"missed by {target - value:.3f}"
+    return f"- {label}: {what} {value:.3f} against {target:.2f}: {word}."
+
+
+def goals(house: dict, nested: dict) -> str:
+    """The issue's three goals, read on the recommended recipe only (a best-of-rows would pick on test)."""
+    rec = SYSTEMS.index(RECOMMENDED)
+    lines = ["## Goals (recommended recipe)\n"]
+    for label, arch in ARCHS + ENSEMBLES:
+        ours, zero = mean_std(house[(rec, arch)], "test_mAP"), mean_std(house[(0, arch)], "test_mAP")
+        gain = None if ours is None or zero is None else ours[0] - zero[0]
+        lines.append(_goal(f"{label}, Housekeep's split", gain, GOALS["gain"], "test mAP gain over zero-shot"))
+        if arch == "vit":
+            lines.append(_goal(f"{label}, Housekeep's split", None if ours is None else ours[0], GOALS["vit"], "test mAP"))
+        ours_n, zero_n = fold_stats(nested[(rec, arch)]), fold_stats(nested[(0, arch)])
+        gain_n = None if ours_n is None or zero_n is None else ours_n[0] - zero_n[0]
+        lines.append(_goal(f"{label}, nested cross-validation", gain_n, GOALS["nested_gain"],
+                           "mean test mAP gain over zero-shot"))
+    lines.append("\nThe goals are per backbone (ViT-H/14, RN50, ConvNeXt-B); the ensemble lines are shown beside them.")
+    return "\n".join(lines) + "\n"
+
+
+def missing_cells(house: dict, nested: dict) -> list[str]:
+    missing = []
+    for i, s in enumerate(SYSTEMS):
+        for label, arch in COLUMNS:
+            if (i, arch) in house and house[(i, arch)].empty:
+                missing.append(f"{s.label} ({s.selection}) / {label}, Housekeep's split: `{s.command(arch)}` "
+                               "(add `seed=` values for more seeds).")
+            if (i, arch) in nested and nested[(i, arch)].empty:
+                missing.append(f"{s.label} ({s.selection}) / {label}, nested CV: `{s.command(arch, nested=True)}` "
+                               f"for F in 0..{FOLDS - 1} (and `protocol.split.seed=S` for more fold seeds).")
+    return missing
 
 
 def annotation_agreement(runs: pd.DataFrame) -> str:
@@ -72,22 +136,5 @@ def annotation_agreement(runs: pd.DataFrame) -> str:
             f"The paper derives each object's room from Housekeep's annotations (the room holding the "
             f"highest positive-scored receptacle). That room equals the released ground truth "
             f"(`all_obj_rel.npy`, which every metric here uses) for {agree} of {n} objects ({agree / n:.1%}). "
-            "The graph's type-4 edges follow the released truth; their weights are the annotation soft scores.\n")
-
-
-def verdict(cells: dict) -> str:
-    """One sentence per backbone: does the published recipe / our variant beat zero-shot on test mAP?"""
-    lines = ["## Reading\n"]
-    for label, arch in ARCHS:
-        zero = mean_std(cells[(arch, "zero-shot CLIP")], "test_mAP")
-        if zero is None:
-            lines.append(f"- {label}: not run yet.")
-            continue
-        said = []
-        for column, *_ in COLUMNS[1:]:
-            stats = mean_std(cells[(arch, column)], "test_mAP")
-            if stats is not None:
-                word = "beats" if stats[0] > zero[0] else "does not beat"
-                said.append(f"{column} {word} zero-shot ({stats[0]:.3f} vs {zero[0]:.3f})")
-        lines.append(f"- {label}: " + ("; ".join(said) if said else "no trained runs yet") + ".")
-    return "\n".join(lines) + "\n"
+            "The graph's type-4 edges follow the released truth (or, with `labels=housekeep_top`, that room); "
+            "their weights are the annotation soft scores.\n")

@@ -47,6 +47,11 @@ class Labelled:
         room[known] = per_object.argmax(dim=1)
         return cls(nodes, node_object, per_object[row[node_object]], room)
 
+    def subset(self, objects: Tensor) -> Labelled:
+        """The same, for the nodes of ``objects`` only (a final fit's)."""
+        keep = torch.isin(self.node_object, objects)
+        return Labelled(self.nodes[keep], self.node_object[keep], self.targets[keep], self.room)
+
     def weights(self, objects: list[Tensor]) -> Tensor:
         """``(len(objects), n)``: 1 where a node's object is in that set of objects."""
         return torch.stack([torch.isin(self.node_object, o).float() for o in objects])
@@ -92,7 +97,8 @@ def select_member(adapter, grid: list[dict], plan: Rounds, labelled: Labelled, x
                        for f, (_, scored) in enumerate(plan.rounds)])
     chosen = best(scores)
     one = {key: value[chosen:chosen + 1] for key, value in settings.items()}
-    final = adapter(rows, labelled.targets, rooms, labelled.weights([plan.final]), one, x_test)[0, 0]
+    fitted = labelled.subset(plan.final)  # the final fit receives its own rows only
+    final = adapter(x[fitted.nodes], fitted.targets, rooms, torch.ones(1, len(fitted.nodes)), one, x_test)[0, 0]
     return Member(name, scores, chosen, torch.softmax(logits[:, chosen], dim=2), torch.softmax(final, dim=1))
 
 

@@ -1,0 +1,132 @@
+"""The systems of the unseen page and which runs fill each of their cells: Housekeep's split (one run per
+seed) and the nested cross-validation (one run per outer fold and fold seed)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+from cg.report.per_object import mean_ap
+from cg.report.runs import config_key, per_seed, select
+from cg.report.stats import PairedTest, paired_test
+
+ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
+ENSEMBLES = [("ensemble: mean of scores", "ensemble_mean"), ("ensemble: concatenated", "ensemble_concat")]
+TEXT = {"protocol": "unseen", "features": "released_text"}
+FOLDS = 5  # the nested cross-validation's outer folds
+
+
+@dataclass(frozen=True)
+class System:
+    """One row: what its runs set (method, model, experiment, labels) and how to run it."""
+
+    label: str
+    params: dict[str, str]
+    selection: str = "val"
+    archs: tuple[str, ...] = tuple(a for _, a in ARCHS)
+    nested: bool = False  # run in the nested cross-validation too
+    selects_inside: bool = False  # its experiment file sets the selection (the command does not repeat it)
+
+    @property
+    def experiment(self) -> str | None:
+        return self.params.get("experiment")
+
+    def overrides(self, arch: str) -> str:
+        if self.experiment:
+            parts = [f"+experiment={self.experiment}"]
+        elif self.params["method"] == "clipgraphs":
+            parts = [f"model={self.params['model']}"]
+        else:
+            parts = [f"method={self.params['method']}"]
+        parts += [f"{k}={v}" for k, v in self.params.items() if k not in ("method", "model", "experiment")
+                  and not (k == "labels" and v == "released")]
+        parts += [f"selection={self.selection}"] if self.selection != "val" and not self.selects_inside else []
+        return " ".join([*parts, f"arch={arch}"])
+
+    def command(self, arch: str, nested: bool = False) -> str:
+        folds = f" protocol.split.folds={FOLDS} protocol.split.fold=F" if nested else ""
+        return f"python -m cg.run {self.overrides(arch)}{folds}"
+
+
+ZERO_SHOT = System("zero-shot CLIP", {"method": "zero_shot"}, archs=tuple(a for _, a in ARCHS + ENSEMBLES),
+                   nested=True)
+ALL = tuple(a for _, a in ARCHS + ENSEMBLES)
+SYSTEMS = [
+    ZERO_SHOT,
+    System("CLIPGraphs as published (gcn)", {"method": "clipgraphs", "model": "gcn"}, nested=True),
+    System("no graph (mlp)", {"method": "clipgraphs", "model": "mlp"}),
+    System("ours: residual GCN", {"method": "clipgraphs", "model": "gcn_residual"}),
+    System("ours: propagation", {"method": "clipgraphs", "model": "propagation", "experiment": "ours_propagation"}),
+    *(System("ours: learnable room nodes", {"method": "clipgraphs", "model": "room_nodes",
+                                            "experiment": "ours_room_nodes"}, selection, nested=selection == "cv")
+      for selection in ("val", "cv")),
+    *(System(label, {"method": method}, selection, ALL, nested=selection == "cv")
+      for label, method in (("anchored prototypes", "prototypes"), ("WiSE-FT", "wise"), ("cache (Tip-Adapter)", "cache"))
+      for selection in ("val", "cv")),
+    System("anchored prototypes, Housekeep labels (one room)", {"method": "prototypes", "labels": "housekeep_top"}, "cv"),
+    System("anchored prototypes, Housekeep labels (soft)", {"method": "prototypes", "labels": "housekeep_soft"}, "cv"),
+]
+RECOMMENDED = System("recommended: +experiment=ours_unseen", {"experiment": "ours_unseen"}, "cv", ALL, nested=True,
+                     selects_inside=True)
+SYSTEMS.append(RECOMMENDED)
+
+
+def _matching(runs: pd.DataFrame, defaults: dict, system: System, arch: str, folds: object) -> pd.DataFrame:
+    """Finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds."""
+    wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}
+    if system.params.get("method") != "zero_shot":
+        wanted.setdefault("labels", "released")
+        wanted["selection"] = system.selection
+    if system.params.get("method") == "clipgraphs" and not system.experiment:
+        wanted.update({k: v for k, v in defaults.items() if k not in wanted})  # the paper setting otherwise
+    found = select(runs, **wanted)
+    if not system.experiment and "params.experiment" in found:
+        found = found[found["params.experiment"].isna()]  # an experiment file changes other settings
+    return found
+
+
+def housekeep_runs(runs: pd.DataFrame, defaults: dict, system: System, arch: str) -> pd.DataFrame:
+    """The newest run of each seed on Housekeep's object split."""
+    return per_seed(_matching(runs, defaults, system, arch, "None"))
+
+
+def nested_runs(runs: pd.DataFrame, defaults: dict, system: System, arch: str) -> pd.DataFrame:
+    """The newest run of each (fold seed, outer fold) of the nested cross-validation, among the runs of the
+    newest run's configuration (the fold index aside)."""
+    found = _matching(runs, defaults, system, arch, FOLDS)
+    if found.empty:
+        return found
+    key = config_key(found.drop(columns=["params.protocol.split.fold"], errors="ignore"))
+    found = found[key == key.iloc[-1]]
+    slot = found[["params.protocol.split.seed", "params.protocol.split.fold"]].astype(str).agg("/".join, axis=1)
+    return found[~slot.duplicated(keep="last")]
+
+
+@dataclass(frozen=True)
+class Versus:
+    """A cell's gain over zero-shot: the paired test over objects of per-object AP averaged over runs."""
+
+    test: PairedTest | None
+    runs: int
+
+
+def versus(runs: pd.DataFrame, zero: pd.DataFrame, ap_cache: dict) -> Versus:
+    """Pair ``runs`` with zero-shot's runs by object (each side's per-object AP averaged over its runs)."""
+    def ap(frame: pd.DataFrame) -> tuple[pd.Series, int]:
+        key = tuple(sorted(frame["run_id"])) if not frame.empty else ()
+        if key not in ap_cache:
+            ap_cache[key] = mean_ap(frame)
+        return ap_cache[key]
+
+    (a, found), (b, _) = ap(runs), ap(zero)
+    return Versus(paired_test(a, b) if found and len(b) else None, found)
+
+
+def fold_stats(runs: pd.DataFrame, metric: str = "test_mAP") -> tuple[float, float, int] | None:
+    """Mean, std and count over the nested cross-validation's (fold seed, fold) runs."""
+    column = f"metrics.{metric}"
+    if runs.empty or column not in runs:
+        return None
+    values = runs[column].dropna()
+    return None if values.empty else (float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+                                      len(values))
