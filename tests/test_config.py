@@ -13,7 +13,8 @@ from cg.graph.build import edge_spec
 from cg.train.loop import loss_function
 from tests.conftest import CONF, compose_config
 
-GROUPS = ["method", "encoder", "arch", "features", "protocol", "edges", "model", "loss", "sampling", "inference"]
+GROUPS = ["method", "encoder", "arch", "features", "protocol", "selection", "labels", "edges", "model", "loss",
+          "sampling", "inference"]
 OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
 
 
@@ -73,6 +74,12 @@ def test_a_wrong_type_fails_at_composition(override, message, tmp_path):
     ("train.epochs=0", "train.epochs"),
     ("edges.negative_weights=flip", "edges.negative_weights"),
     ("sampling=hard_negative sampling.pool=3", "sampling.pool=3"),
+    ("selection=cv selection.folds=1", "selection.folds=1: expected >= 2"),
+    ("method=prototypes method.search.pull=[]", "method.search.pull"),
+    ("method=cache method.search.beta=[fast]", "method.search.beta"),
+    ("labels=housekeep_soft", "labels=housekeep_soft gives soft room scores"),
+    ("arch=ensemble_mean", "arch=ensemble_mean averages per-backbone fits"),
+    ("method=prototypes arch=ensemble_mean arch.combine=median", "arch.combine='median'"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)

@@ -89,7 +89,7 @@ def intro() -> str:
 
 def _goal(label: str, value: float | None, target: float, what: str) -> str:
     if value is None:
-        return f"- {label}: not run yet."
+        return f"- {label}: {what}: not run yet."
     word = f"met ({signed(value - target)} above)" if value >= target else f"missed by {target - value:.3f}"
     return f"- {label}: {what} {value:.3f} against {target:.2f}: {word}."
 

@@ -8,7 +8,7 @@ runner:
 adapter:
   _target_: cg.model.adapters.Prototypes
   steps: 300
-  lr: 0.01
+  lr: 0.01  # the norm of one step of the whole table (a rotation-invariant Adam)
   bias: false  # also learn a free per-room offset (a room prior)
 search:  # candidates, each a number or a list (a number fixes it); the first is the most zero-shot-like
   pull: [1.0, 0.1, 0.01, 0.001, 0.0]

@@ -7,7 +7,7 @@ runner:
 adapter:
   _target_: cg.model.adapters.Wise
   steps: 300
-  lr: 0.01
+  lr: 0.01  # the norm of one step of the whole table (a rotation-invariant Adam)
   bias: false
 search:
   alpha: [0.0, 0.1, 0.25, 0.5, 0.75, 1.0]

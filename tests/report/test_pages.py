@@ -25,7 +25,8 @@ GCN_VIT = [[1.0, 0.5, 1.0, 0.5, 0.25, 1.0], [1.0, 1.0, 0.5, 0.5, 0.5, 0.33], [0.
 ZERO_VIT = [0.5, 0.2, 0.25, 0.5, 1.0, 0.1]
 PAPER = {"method": "clipgraphs", "arch": "vit", "features": "released_text", "protocol": "unseen", "inference": "nodes",
          "edges": "paper", "model": "gcn", "loss": "clipgraphs", "sampling": "room_anchor",
-         "loss.temperature": "0.1", "sampling.k": "10"}
+         "loss.temperature": "0.1", "sampling.k": "10", "selection": "val", "labels": "released",
+         "protocol.split.folds": "None"}
 GRID = [  # (loss, model, test mAP, val mAP) of a 2 x 2 "+ablation=full" grid, edges=binary throughout
     ("clipgraphs", "gcn", 0.2, 0.5), ("clipgraphs", "mlp", 0.4, 0.3), ("triplet", "gcn", 0.6, 0.8), ("triplet", "mlp", 0.3, 0.4),
 ]
@@ -135,7 +136,8 @@ def test_table5_picks_the_best_language_encoder_and_labels_text_runs(reports):
 def test_sweep_trials_stay_out_of_paper_cells(reports):
     unseen = (reports[0] / "unseen.md").read_text()
     seeds = [np.mean(ap) for ap in GCN_VIT]
-    assert cells(unseen, "ViT-H/14")[2] == f"{np.mean(seeds):.3f} ± {np.std(seeds, ddof=1):.3f} (n=3)"
+    assert column(unseen, "method", "CLIPGraphs as published", "ViT-H/14") == \
+        f"{np.mean(seeds):.3f} ± {np.std(seeds, ddof=1):.3f} (n=3)"
 
 
 def test_ablation_rows(reports):

@@ -21,10 +21,12 @@ def test_report_cells_from_known_runs(tracking_uri, tmp_path):
     log_run(client, exp, {"method": "baseline", "encoder": "vit"}, {"test_mAP": 0.46, "test_hit1": 0.2, "test_hit3": 0.5, "test_hit5": 0.7})
     common = {"method": "clipgraphs", "arch": "vit", "model": "gcn", "protocol": "unseen", "features": "released_text",
               "loss": "clipgraphs", "edges": "paper", "sampling": "room_anchor", "inference": "nodes",
-              "loss.temperature": "0.1", "sampling.k": "10"}
+              "loss.temperature": "0.1", "sampling.k": "10", "selection": "val", "labels": "released",
+              "protocol.split.folds": "None"}
     for seed, value in enumerate([0.3, 0.4, 0.5]):
         log_run(client, exp, {**common, "seed": str(seed)}, {"test_mAP": value, "test_hit1": value / 2})
-    zero = {"method": "zero_shot", "arch": "vit", "model": "gcn", "protocol": "unseen", "features": "released_text", "seed": "0"}
+    zero = {"method": "zero_shot", "arch": "vit", "model": "gcn", "protocol": "unseen", "features": "released_text", "seed": "0",
+            "protocol.split.folds": "None"}
     log_run(client, exp, zero, {"test_mAP": 0.45})
     failed = client.create_run(exp, tags={"cg.role": "job"})  # an unfinished run is never reported
     client.log_param(failed.info.run_id, "method", "baseline")
@@ -41,11 +43,12 @@ def test_report_cells_from_known_runs(tracking_uri, tmp_path):
     rn50_row = next(line for line in baselines.splitlines() if line.startswith("| RN50"))
     assert "| -" in rn50_row and "0.453" in rn50_row
     unseen = (out / "unseen.md").read_text()
-    row = next(line for line in unseen.splitlines() if line.startswith("| ViT-H/14"))
-    cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[1] == "0.450 ± 0.000 (n=1)"
-    assert cells[2] == "0.400 ± 0.100 (n=3)"
-    assert "CLIPGraphs as published (gcn) does not beat zero-shot (0.400 vs 0.450)" in unseen
+    test_map = unseen.split("## Housekeep's split: test mAP\n")[1].split("##")[0]
+    rows = {c[0]: c for c in ([x.strip() for x in line.strip().strip("|").split("|")]
+                              for line in test_map.splitlines() if line.startswith("| "))}
+    assert rows["method"][2] == "ViT-H/14"
+    assert rows["zero-shot CLIP"][2] == "0.450 ± 0.000 (n=1)"
+    assert rows["CLIPGraphs as published (gcn)"][2] == "0.400 ± 0.100 (n=3)"
 
 
 def test_report_is_byte_identical_when_regenerated(tracking_uri, tmp_path):

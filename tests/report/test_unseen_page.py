@@ -1,0 +1,127 @@
+"""The unseen page from a tiny MLflow store whose per-object APs the test chose: both protocols, both
+selections, the paired gains (recomputed with scipy) and the goals, read on the recommended recipe."""
+import numpy as np
+import pandas as pd
+import pytest
+from mlflow.tracking import MlflowClient
+from scipy.stats import wilcoxon
+
+from cg.report.__main__ import main
+from tests.report.test_pages import cells, log_run
+
+TEST = ["fork", "glass", "hammer", "iron", "cup", "bowl"]  # Housekeep's test objects in this store
+ALL = ["apple", "bowl", "cup", "drill", "fork", "glass", "hammer", "iron", "knife", "lamp"]
+FOLD_OF = {o: i % 5 for i, o in enumerate(ALL)}  # the nested cross-validation's outer folds
+BASE = {"arch": "vit", "features": "released_text", "protocol": "unseen", "labels": "released",
+        "protocol.split.folds": "None", "protocol.split.seed": "0"}
+ZERO = [0.5, 0.2, 0.25, 0.5, 1.0, 0.1]
+PROTO_CV = [[1.0, 0.5, 0.5, 1.0, 1.0, 0.5], [1.0, 0.5, 0.25, 1.0, 1.0, 0.33]]  # two seeds
+RECOMMENDED = [[1.0, 1.0, 0.5, 1.0, 1.0, 0.5]] * 2
+NESTED_ZERO = dict(zip(ALL, [0.5, 0.2, 0.3, 0.25, 0.5, 0.1, 0.2, 0.5, 1.0, 0.25]))
+NESTED_OURS = dict(zip(ALL, [1.0, 0.5, 0.5, 0.25, 1.0, 0.5, 0.5, 1.0, 1.0, 0.5]))
+
+
+def fill(client, exp):
+    log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO))
+    for seed, ap in enumerate(PROTO_CV):
+        log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)},
+                {"best_val_mAP": 0.7 + seed / 10}, (TEST, ap))
+        log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed),
+                              "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
+    # a val-selection run, and a run of another label source: neither may enter the cv cell
+    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "val", "seed": "0"}, {"best_val_mAP": 0.9},
+            (TEST, [0.5] * 6))
+    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "labels": "housekeep_top", "seed": "0"},
+            {}, (TEST, [0.1] * 6))
+    for fold in range(5):
+        objects = [o for o in ALL if FOLD_OF[o] == fold]
+        nested = {**BASE, "protocol.split.folds": "5", "protocol.split.fold": str(fold), "seed": "0"}
+        log_run(client, exp, {**nested, "method": "zero_shot"}, {}, (objects, [NESTED_ZERO[o] for o in objects]))
+        log_run(client, exp, {**nested, "method": "prototypes", "selection": "cv", "experiment": "ours_unseen"}, {},
+                (objects, [NESTED_OURS[o] for o in objects]))
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    root = tmp_path_factory.mktemp("unseen")
+    uri = f"sqlite:///{root / 'mlflow.db'}"
+    client = MlflowClient(uri)
+    fill(client, client.create_experiment("clipgraphs", artifact_location=(root / "artifacts").as_uri()))
+    main(["--out", str(root / "out"), "--tracking-uri", uri])
+    return (root / "out" / "unseen.md").read_text()
+
+
+def section(page, title):
+    return page.split(f"## {title}\n")[1].split("\n## ")[0]
+
+
+def cell(page, title, row, column="ViT-H/14"):
+    part = section(page, title)
+    header = cells(part, "method")
+    line = next(line for line in part.splitlines() if line.startswith(f"| {row} ") and
+                line.split("|")[2].strip() in ("cv", "val", "-") and (row != "anchored prototypes" or "| cv " in line))
+    return [c.strip() for c in line.strip().strip("|").split("|")][header.index(column)]
+
+
+def gain(a, b):
+    diff = np.asarray(a) - np.asarray(b)
+    return f"{diff.mean():+.3f} (p={wilcoxon(diff, alternative='two-sided').pvalue:.2g})"
+
+
+def test_housekeep_cells_are_the_seed_means_of_their_own_configuration(page):
+    means = [np.mean(ap) for ap in PROTO_CV]
+    assert cell(page, "Housekeep's split: test mAP", "zero-shot CLIP") == f"{np.mean(ZERO):.3f} ± 0.000 (n=1)"
+    assert cell(page, "Housekeep's split: test mAP", "anchored prototypes") == \
+        f"{np.mean(means):.3f} ± {np.std(means, ddof=1):.3f} (n=2)"
+    assert cell(page, "Housekeep's split: selection score", "anchored prototypes") == "0.750 ± 0.071 (n=2)"
+    # the Housekeep-label runs have their own row; the nested folds never enter a Housekeep cell
+    assert cell(page, "Housekeep's split: test mAP", "anchored prototypes, Housekeep labels (one room)") == \
+        "0.100 ± 0.000 (n=1)"
+    assert cell(page, "Housekeep's split: test mAP", "recommended: +experiment=ours_unseen") == \
+        f"{np.mean(RECOMMENDED[0]):.3f} ± 0.000 (n=2)"
+
+
+def test_gains_are_paired_over_objects_against_scipy(page):
+    per_object = np.mean(PROTO_CV, axis=0)
+    order = np.argsort(TEST)  # pairs in object-name order: the same differences either way
+    assert cell(page, "Housekeep's split: test mAP gain over zero-shot", "anchored prototypes") == \
+        gain(per_object[order], np.array(ZERO)[order])
+
+
+def test_nested_cv_pools_the_outer_folds(page):
+    fold_means = [np.mean([NESTED_OURS[o] for o in ALL if FOLD_OF[o] == f]) for f in range(5)]
+    assert cell(page, f"Nested cross-validation: test mAP over 5 outer folds", "recommended: +experiment=ours_unseen") \
+        == f"{np.mean(fold_means):.3f} ± {np.std(fold_means, ddof=1):.3f} (n=5)"
+    names = sorted(ALL)
+    assert cell(page, "Nested cross-validation: test mAP gain over zero-shot", "recommended: +experiment=ours_unseen") \
+        == gain([NESTED_OURS[o] for o in names], [NESTED_ZERO[o] for o in names])
+
+
+def test_goals_are_read_on_the_recommended_recipe(page):
+    goals = section(page, "Goals (recommended recipe)")
+    rec, zero = np.mean(RECOMMENDED[0]), np.mean(ZERO)
+    assert f"ViT-H/14, Housekeep's split: test mAP gain over zero-shot {rec - zero:.3f} against 0.10: met" in goals
+    assert f"ViT-H/14, Housekeep's split: test mAP {rec:.3f} against 0.58: met" in goals
+    nested = np.mean([np.mean([NESTED_OURS[o] for o in ALL if FOLD_OF[o] == f]) for f in range(5)]) - \
+        np.mean([np.mean([NESTED_ZERO[o] for o in ALL if FOLD_OF[o] == f]) for f in range(5)])
+    assert f"ViT-H/14, nested cross-validation: mean test mAP gain over zero-shot {nested:.3f} against 0.08" in goals
+    assert "RN50, Housekeep's split: test mAP gain over zero-shot: not run yet" in goals
+
+
+def test_a_missed_goal_says_by_how_much(tmp_path):
+    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    exp = client.create_experiment("clipgraphs", artifact_location=(tmp_path / "artifacts").as_uri())
+    log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, [0.5] * 6))
+    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0", "experiment": "ours_unseen"},
+            {}, (TEST, [0.55] * 6))
+    main(["--out", str(tmp_path / "out"), "--tracking-uri", f"sqlite:///{tmp_path / 'mlflow.db'}"])
+    goals = section((tmp_path / "out" / "unseen.md").read_text(), "Goals (recommended recipe)")
+    assert "ViT-H/14, Housekeep's split: test mAP gain over zero-shot 0.050 against 0.10: missed by 0.050." in goals
+    assert "ViT-H/14, Housekeep's split: test mAP 0.550 against 0.58: missed by 0.030." in goals
+
+
+def test_missing_cells_name_their_commands(page):
+    missing = page.split("## Missing cells")[1]
+    assert "`python -m cg.run method=wise selection=cv arch=rn50`" in missing
+    assert "`python -m cg.run +experiment=ours_unseen arch=rn50 protocol.split.folds=5 protocol.split.fold=F`" in missing
+    assert pd.notna(missing)
