@@ -51,6 +51,8 @@ class System:
 ZERO_SHOT = System("zero-shot CLIP", {"method": "zero_shot"}, archs=tuple(a for _, a in ARCHS + ENSEMBLES),
                    nested=True)
 ALL = tuple(a for _, a in ARCHS + ENSEMBLES)
+RECOMMENDED = System("anchored prototypes, recommended (`+experiment=ours_unseen`)",
+                     {"method": "prototypes", "experiment": "ours_unseen"}, "cv", ALL, nested=True, selects_inside=True)
 SYSTEMS = [
     ZERO_SHOT,
     System("CLIPGraphs as published (gcn)", {"method": "clipgraphs", "model": "gcn"}, nested=True),
@@ -60,17 +62,13 @@ SYSTEMS = [
     *(System("ours: learnable room nodes", {"method": "clipgraphs", "model": "room_nodes",
                                             "experiment": "ours_room_nodes"}, selection, nested=selection == "cv")
       for selection in ("val", "cv")),
+    System("anchored prototypes", {"method": "prototypes"}, "val", ALL),
+    RECOMMENDED,
     *(System(label, {"method": method}, selection, ALL, nested=selection == "cv")
-      for label, method in (("anchored prototypes", "prototypes"), ("WiSE-FT", "wise"), ("cache (Tip-Adapter)", "cache"))
-      for selection in ("val", "cv")),
+      for label, method in (("WiSE-FT", "wise"), ("cache (Tip-Adapter)", "cache")) for selection in ("val", "cv")),
     System("anchored prototypes, Housekeep labels (one room)", {"method": "prototypes", "labels": "housekeep_top"}, "cv"),
     System("anchored prototypes, Housekeep labels (soft)", {"method": "prototypes", "labels": "housekeep_soft"}, "cv"),
 ]
-RECOMMENDED = System("recommended: +experiment=ours_unseen", {"experiment": "ours_unseen"}, "cv", ALL, nested=True,
-                     selects_inside=True)
-SYSTEMS.append(RECOMMENDED)
-
-
 def _matching(runs: pd.DataFrame, defaults: dict, system: System, arch: str, folds: object) -> pd.DataFrame:
     """Finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds."""
     wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}

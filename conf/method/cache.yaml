@@ -7,6 +7,6 @@ runner:
 adapter:
   _target_: cg.model.adapters.Cache
 search:
-  alpha: [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0]
-  beta: [1.0, 3.0, 5.5, 10.0]
+  alpha: [0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0]
+  beta: [1.0, 3.0, 5.5, 10.0, 20.0]
   temperature: 0.01

@@ -1,7 +1,6 @@
 """The unseen page from a tiny MLflow store whose per-object APs the test chose: both protocols, both
 selections, the paired gains (recomputed with scipy) and the goals, read on the recommended recipe."""
 import numpy as np
-import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 from scipy.stats import wilcoxon
@@ -15,7 +14,7 @@ FOLD_OF = {o: i % 5 for i, o in enumerate(ALL)}  # the nested cross-validation's
 BASE = {"arch": "vit", "features": "released_text", "protocol": "unseen", "labels": "released",
         "protocol.split.folds": "None", "protocol.split.seed": "0"}
 ZERO = [0.5, 0.2, 0.25, 0.5, 1.0, 0.1]
-PROTO_CV = [[1.0, 0.5, 0.5, 1.0, 1.0, 0.5], [1.0, 0.5, 0.25, 1.0, 1.0, 0.33]]  # two seeds
+WISE_CV = [[1.0, 0.5, 0.5, 1.0, 1.0, 0.5], [1.0, 0.5, 0.25, 1.0, 1.0, 0.33]]  # two seeds
 RECOMMENDED = [[1.0, 1.0, 0.5, 1.0, 1.0, 0.5]] * 2
 NESTED_ZERO = dict(zip(ALL, [0.5, 0.2, 0.3, 0.25, 0.5, 0.1, 0.2, 0.5, 1.0, 0.25]))
 NESTED_OURS = dict(zip(ALL, [1.0, 0.5, 0.5, 0.25, 1.0, 0.5, 0.5, 1.0, 1.0, 0.5]))
@@ -23,9 +22,11 @@ NESTED_OURS = dict(zip(ALL, [1.0, 0.5, 0.5, 0.25, 1.0, 0.5, 0.5, 1.0, 1.0, 0.5])
 
 def fill(client, exp):
     log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO))
-    for seed, ap in enumerate(PROTO_CV):
-        log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)},
+    for seed, ap in enumerate(WISE_CV):
+        log_run(client, exp, {**BASE, "method": "wise", "selection": "cv", "seed": str(seed)},
                 {"best_val_mAP": 0.7 + seed / 10}, (TEST, ap))
+        # plain prototypes with cv are not the recommended experiment: never in its row
+        log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)}, {}, (TEST, [0.0] * 6))
         log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed),
                               "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
     # a val-selection run, and a run of another label source: neither may enter the cv cell
@@ -55,12 +56,17 @@ def section(page, title):
     return page.split(f"## {title}\n")[1].split("\n## ")[0]
 
 
+REC = "anchored prototypes, recommended (`+experiment=ours_unseen`)"
+
+
 def cell(page, title, row, column="ViT-H/14"):
+    """The cell of the row whose method (and, given as "method / selection", selection) match."""
     part = section(page, title)
     header = cells(part, "method")
-    line = next(line for line in part.splitlines() if line.startswith(f"| {row} ") and
-                line.split("|")[2].strip() in ("cv", "val", "-") and (row != "anchored prototypes" or "| cv " in line))
-    return [c.strip() for c in line.strip().strip("|").split("|")][header.index(column)]
+    method, _, selection = row.partition(" / ")
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")] for line in part.splitlines() if line.startswith("| ")]
+    (found,) = [r for r in rows if r[0] == method and (not selection or r[1] == selection)]
+    return found[header.index(column)]
 
 
 def gain(a, b):
@@ -69,31 +75,31 @@ def gain(a, b):
 
 
 def test_housekeep_cells_are_the_seed_means_of_their_own_configuration(page):
-    means = [np.mean(ap) for ap in PROTO_CV]
+    means = [np.mean(ap) for ap in WISE_CV]
     assert cell(page, "Housekeep's split: test mAP", "zero-shot CLIP") == f"{np.mean(ZERO):.3f} ± 0.000 (n=1)"
-    assert cell(page, "Housekeep's split: test mAP", "anchored prototypes") == \
+    assert cell(page, "Housekeep's split: test mAP", "WiSE-FT / cv") == \
         f"{np.mean(means):.3f} ± {np.std(means, ddof=1):.3f} (n=2)"
-    assert cell(page, "Housekeep's split: selection score", "anchored prototypes") == "0.750 ± 0.071 (n=2)"
+    assert cell(page, "Housekeep's split: selection score", "WiSE-FT / cv") == "0.750 ± 0.071 (n=2)"
+    assert cell(page, "Housekeep's split: test mAP", "anchored prototypes / val") == "0.500 ± 0.000 (n=1)"
     # the Housekeep-label runs have their own row; the nested folds never enter a Housekeep cell
     assert cell(page, "Housekeep's split: test mAP", "anchored prototypes, Housekeep labels (one room)") == \
         "0.100 ± 0.000 (n=1)"
-    assert cell(page, "Housekeep's split: test mAP", "recommended: +experiment=ours_unseen") == \
-        f"{np.mean(RECOMMENDED[0]):.3f} ± 0.000 (n=2)"
+    assert cell(page, "Housekeep's split: test mAP", REC) == f"{np.mean(RECOMMENDED[0]):.3f} ± 0.000 (n=2)"
 
 
 def test_gains_are_paired_over_objects_against_scipy(page):
-    per_object = np.mean(PROTO_CV, axis=0)
+    per_object = np.mean(WISE_CV, axis=0)
     order = np.argsort(TEST)  # pairs in object-name order: the same differences either way
-    assert cell(page, "Housekeep's split: test mAP gain over zero-shot", "anchored prototypes") == \
+    assert cell(page, "Housekeep's split: test mAP gain over zero-shot", "WiSE-FT / cv") == \
         gain(per_object[order], np.array(ZERO)[order])
 
 
 def test_nested_cv_pools_the_outer_folds(page):
     fold_means = [np.mean([NESTED_OURS[o] for o in ALL if FOLD_OF[o] == f]) for f in range(5)]
-    assert cell(page, f"Nested cross-validation: test mAP over 5 outer folds", "recommended: +experiment=ours_unseen") \
+    assert cell(page, f"Nested cross-validation: test mAP over 5 outer folds", REC) \
         == f"{np.mean(fold_means):.3f} ± {np.std(fold_means, ddof=1):.3f} (n=5)"
     names = sorted(ALL)
-    assert cell(page, "Nested cross-validation: test mAP gain over zero-shot", "recommended: +experiment=ours_unseen") \
+    assert cell(page, "Nested cross-validation: test mAP gain over zero-shot", REC) \
         == gain([NESTED_OURS[o] for o in names], [NESTED_ZERO[o] for o in names])
 
 
@@ -122,6 +128,5 @@ def test_a_missed_goal_says_by_how_much(tmp_path):
 
 def test_missing_cells_name_their_commands(page):
     missing = page.split("## Missing cells")[1]
-    assert "`python -m cg.run method=wise selection=cv arch=rn50`" in missing
+    assert "`python -m cg.run method=cache selection=cv arch=rn50`" in missing
     assert "`python -m cg.run +experiment=ours_unseen arch=rn50 protocol.split.folds=5 protocol.split.fold=F`" in missing
-    assert pd.notna(missing)
