@@ -80,6 +80,9 @@ def test_a_wrong_type_fails_at_composition(override, message, tmp_path):
     ("labels=housekeep_soft", "labels=housekeep_soft gives soft room scores"),
     ("arch=ensemble_mean", "arch=ensemble_mean averages per-backbone fits"),
     ("method=prototypes arch=ensemble_mean arch.combine=median", "arch.combine='median'"),
+    ("method=wise method.adapter.steps=-1", "method.adapter.steps=-1: expected an integer >= 0"),
+    ("method=prototypes method.adapter.lr=0", "method.adapter.lr=0: expected a number > 0"),
+    ("method=prototypes labels=housekeep_top labels.min_agreement=2", "labels.min_agreement=2"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)

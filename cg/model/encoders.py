@@ -158,6 +158,7 @@ class RoomNodeEncoder(PropagationEncoder):
         slot = getattr(data, "room_slot", None)
         if slot is None:  # queries alone: no room among them
             return z
-        slot = _pick(slot, rows)
-        room = slot >= 0
-        return z + torch.where(room[:, None], self.offset[slot.clamp(min=0)], torch.zeros((), dtype=z.dtype))
+        # one-hot rows (all zero for object nodes) times the offsets: its backward is one small product,
+        # where indexing's deterministic backward costs tens of milliseconds a step
+        one_hot = (_pick(slot, rows)[:, None] == torch.arange(len(self.offset))).to(z.dtype)
+        return z + one_hot @ self.offset

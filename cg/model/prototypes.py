@@ -39,7 +39,8 @@ class Table:
 
     def logits(self, x: Tensor) -> Tensor:
         """Scores ``(P, q, R)`` of queries ``x (q, d)`` (unit-normalised first, as the training rows)."""
-        return _logits(F.normalize(x.float(), dim=1), self.rooms, self.basis, self.delta, self.bias, self.temperature)
+        x = F.normalize(x.float(), dim=1)
+        return _logits(_zero_shot(x, self.rooms), x @ self.basis, self.delta, self.bias, self.temperature)
 
     def interpolated(self, alpha: Tensor) -> Table:
         """WiSE-FT: the tables ``W0 + alpha_p (W_p - W0)`` (bias scaled alike) for ``alpha (P,)``."""
@@ -53,10 +54,15 @@ def span_basis(x: Tensor, tolerance: float = 1e-6) -> Tensor:
     return vh[s > s[0] * tolerance].T.float().contiguous()
 
 
-def _logits(x: Tensor, rooms: Tensor, basis: Tensor, delta: Tensor, bias: Tensor, temperature: Tensor) -> Tensor:
-    """``(P, q, R)``: ``(x W0^T + (x basis) delta^T) / T + bias`` for unit rows ``x (q, d)``."""
-    zero_shot = x @ F.normalize(rooms.float(), dim=1).T  # (q, R)
-    moved = torch.einsum("qm,prm->pqr", x @ basis, delta)
+def _zero_shot(x: Tensor, rooms: Tensor) -> Tensor:
+    """``(q, R)`` cosines of unit rows ``x (q, d)`` with the room embeddings ``(R, d)``."""
+    return x @ F.normalize(rooms.float(), dim=1).T
+
+
+def _logits(zero_shot: Tensor, projected: Tensor, delta: Tensor, bias: Tensor, temperature: Tensor) -> Tensor:
+    """``(P, q, R)``: ``(x W0^T + (x basis) delta^T) / T + bias`` from ``zero_shot = x W0^T (q, R)`` and
+    ``projected = x basis (q, m)``."""
+    moved = torch.matmul(projected, delta.transpose(1, 2))  # (P, q, R)
     return (zero_shot[None] + moved) / temperature[:, None, None] + bias[:, None, :]
 
 
@@ -97,8 +103,9 @@ def fit_table(x: Tensor, targets: Tensor, rooms: Tensor, weights: Tensor, temper
     state = [(torch.zeros_like(p), torch.zeros(problems)) for p in params]
     share = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)  # (P, n)
     temperature, pull, targets = temperature.float(), pull.float(), targets.float()
+    zero_shot, projected = _zero_shot(x, rooms), x @ basis  # constant through the fit
     for step in range(1, steps + 1):
-        log_p = torch.log_softmax(_logits(x, rooms, basis, delta, offset, temperature), dim=2)  # (P, n, R)
+        log_p = torch.log_softmax(_logits(zero_shot, projected, delta, offset, temperature), dim=2)  # (P, n, R)
         cross_entropy = -(log_p * targets[None]).sum(dim=2)  # (P, n)
         loss = (share * cross_entropy).sum() + (pull * delta.pow(2).sum(dim=(1, 2))).sum()
         grads = torch.autograd.grad(loss, params)

@@ -23,7 +23,7 @@ class System:
     label: str
     params: dict[str, str]
     selection: str = "val"
-    archs: tuple[str, ...] = tuple(a for _, a in ARCHS)
+    archs: tuple[str, ...] = tuple(a for _, a in ARCHS)  # the columns it is run for
     nested: bool = False  # run in the nested cross-validation too
     selects_inside: bool = False  # its experiment file sets the selection (the command does not repeat it)
 
@@ -48,9 +48,8 @@ class System:
         return f"python -m cg.run {self.overrides(arch)}{folds}"
 
 
-ZERO_SHOT = System("zero-shot CLIP", {"method": "zero_shot"}, archs=tuple(a for _, a in ARCHS + ENSEMBLES),
-                   nested=True)
 ALL = tuple(a for _, a in ARCHS + ENSEMBLES)
+ZERO_SHOT = System("zero-shot CLIP", {"method": "zero_shot"}, archs=ALL, nested=True)
 RECOMMENDED = System("anchored prototypes, recommended (`+experiment=ours_unseen`)",
                      {"method": "prototypes", "experiment": "ours_unseen"}, "cv", ALL, nested=True, selects_inside=True)
 SYSTEMS = [
@@ -64,11 +63,14 @@ SYSTEMS = [
       for selection in ("val", "cv")),
     System("anchored prototypes", {"method": "prototypes"}, "val", ALL),
     RECOMMENDED,
-    *(System(label, {"method": method}, selection, ALL, nested=selection == "cv")
+    *(System(label, {"method": method}, selection, ALL if selection == "val" else System.archs,
+             nested=selection == "cv")
       for label, method in (("WiSE-FT", "wise"), ("cache (Tip-Adapter)", "cache")) for selection in ("val", "cv")),
     System("anchored prototypes, Housekeep labels (one room)", {"method": "prototypes", "labels": "housekeep_top"}, "cv"),
     System("anchored prototypes, Housekeep labels (soft)", {"method": "prototypes", "labels": "housekeep_soft"}, "cv"),
 ]
+
+
 def _matching(runs: pd.DataFrame, defaults: dict, system: System, arch: str, folds: object) -> pd.DataFrame:
     """Finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds."""
     wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}

@@ -15,6 +15,11 @@ def check_methods(cfg: DictConfig) -> None:
     adapter = "adapter" in cfg.method
     if adapter:
         candidates(OmegaConf.to_container(cfg.method.search, resolve=True))
+        _numbers(cfg.method.adapter, "method.adapter", {"steps": (int, 0), "lr": (float, None)})
+    if "labels" in cfg:
+        agreement = cfg.labels.get("min_agreement")
+        if agreement is not None and not (isinstance(agreement, (int, float)) and 0 < agreement <= 1):
+            raise ValueError(f"labels.min_agreement={agreement}: expected null or a fraction in (0, 1]")
     combine = OmegaConf.select(cfg, "arch.combine", default="concat")
     if combine not in ("concat", "mean"):
         raise ValueError(f"arch.combine={combine!r}: expected 'concat' or 'mean'")
@@ -26,3 +31,15 @@ def check_methods(cfg: DictConfig) -> None:
     if "labels" in cfg and not instantiate(cfg.labels).hard:
         raise ValueError("labels=housekeep_soft gives soft room scores, which " + ADAPTER_METHODS +
                          " fit; a graph needs one room per object (labels=housekeep_top or released)")
+
+
+def _numbers(node, where: str, kinds: dict[str, tuple[type, int | None]]) -> None:
+    """Each present key is a number of its kind, >= the given minimum (None: > 0)."""
+    for key, (kind, minimum) in kinds.items():
+        if key not in node:
+            continue
+        value = node[key]
+        number = isinstance(value, (int, float)) and not isinstance(value, bool) and (kind is float or isinstance(value, int))
+        if not number or (value <= 0 if minimum is None else value < minimum):
+            expected = "> 0" if minimum is None else f">= {minimum}"
+            raise ValueError(f"{where}.{key}={value!r}: expected {'an integer' if kind is int else 'a number'} {expected}")

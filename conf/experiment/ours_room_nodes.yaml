@@ -5,7 +5,7 @@
 defaults:
   - override /model: room_nodes
 train:
-  epochs: 150
+  epochs: 60  # the folds chose epochs 15-40 of 150 (cv on the train and val objects)
   lr: 0.0015
   weight_decay: 0.008
 loss:

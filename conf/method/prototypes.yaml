@@ -11,5 +11,5 @@ adapter:
   lr: 0.01  # the norm of one step of the whole table (a rotation-invariant Adam)
   bias: false  # also learn a free per-room offset (a room prior)
 search:  # candidates, each a number or a list (a number fixes it); the first is the most zero-shot-like
-  pull: [1.0, 0.1, 0.01, 0.001, 0.0]
+  pull: [0.1, 0.01, 0.001]  # pull 1 and 0 were never chosen in CV on Housekeep's train and val objects
   temperature: [0.05, 0.02, 0.01]
