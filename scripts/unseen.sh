@@ -11,8 +11,9 @@ all=vit,rn50,convnext,ensemble_mean,ensemble_concat  # zero-shot and prototypes 
 seeds=seed=0,1,2,3,4
 folds="protocol.split.folds=5 protocol.split.fold=0,1,2,3,4"
 quiet="train.progress=false train.tsne=false"
+# first alone: it creates the MLflow store if there is none (two streams migrating one new store would race)
+python -m cg.run -m method=zero_shot arch=$all
 adapters() {  # zero-shot and the adapters of CLIP (Housekeep's labels too)
-  python -m cg.run -m method=zero_shot arch=$all
   python -m cg.run -m method=zero_shot arch=$all $folds
   python -m cg.run -m method=prototypes,wise,cache arch=$all seed=0  # val selection: deterministic, one seed
   python -m cg.run -m +experiment=ours_unseen arch=$all $seeds

@@ -69,6 +69,7 @@ def build(inputs: Inputs) -> Page:
         rows = [_row(s, {label: cell(i, arch) if (i, arch) in frames else "·" for label, arch in COLUMNS})
                 for i, s in enumerate(SYSTEMS) if any((i, arch) in frames for _, arch in COLUMNS)]
         parts += [f"## {title}\n\n{says}.\n", table(rows)]
+    parts.append(verdict(gains, nested_gains))
     parts.append(goals(house, nested))
     parts.append(annotation_agreement(used_runs(list(house.values()))))
     missing = missing_cells(house, nested)
@@ -85,6 +86,26 @@ def intro() -> str:
             "train and val objects only; test objects are always scored on the released ground truth. "
             f"The recommended recipe (`{RECOMMENDED.command('vit')}`) was fixed by cross-validation on Housekeep's "
             "137 train and val objects before any test number was read. `·`: not run for that column by design.\n")
+
+
+def _significant(v: Versus | None) -> bool:
+    return v is not None and v.test is not None and v.test.mean_diff > 0 and v.test.p < 0.05
+
+
+def verdict(gains: dict, nested_gains: dict) -> str:
+    """One line per system run in both protocols: its gains over zero-shot in each, and on how many
+    backbones the gain is significant (two-sided p < 0.05, positive) in both."""
+    lines = ["## Verdict across the two protocols\n"]
+    for i, s in enumerate(SYSTEMS):
+        keys = [(i, arch) for _, arch in ARCHS if (i, arch) in nested_gains and (i, arch) in gains]
+        if not keys:
+            continue
+        both = sum(_significant(gains[k]) and _significant(nested_gains[k]) for k in keys)
+        show = lambda found: " / ".join("-" if v.test is None else signed(v.test.mean_diff) for v in found)
+        lines.append(f"- {s.label} ({s.selection}): gain over zero-shot on {'/'.join(a for _, a in ARCHS)}: "
+                     f"Housekeep's split {show(gains[k] for k in keys)}, nested CV {show(nested_gains[k] for k in keys)}; "
+                     f"significant in both on {both} of {len(keys)} backbones.")
+    return "\n".join(lines) + "\n"
 
 
 def _goal(label: str, value: float | None, target: float, what: str) -> str:

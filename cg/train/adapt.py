@@ -22,9 +22,6 @@ from cg.train.inference import object_scores
 from cg.train.pipeline import setup
 from cg.train.selection import Rounds, best, candidates
 
-COMBINE = ("concat", "mean")
-
-
 @dataclass(frozen=True)
 class Labelled:
     """The nodes of the objects a selection may read labels of: node ids ``(n,)``, their objects ``(n,)``,
@@ -67,12 +64,9 @@ class Labelled:
 def member_blocks(cfg: DictConfig, features: NodeFeatures) -> list[tuple[str, slice]]:
     """The feature columns each fit runs on: all of them (``arch.combine=concat``, one backbone), or each
     backbone's own (``mean``: the members' room probabilities are averaged)."""
-    combine = OmegaConf.select(cfg, "arch.combine", default="concat")
-    if combine not in COMBINE:
-        raise ValueError(f"arch.combine={combine!r}: expected one of {COMBINE}")
-    if combine == "concat" or features.blocks is None:
-        return [(cfg.arch.name, slice(None))]
-    return features.blocks
+    if OmegaConf.select(cfg, "arch.combine", default="concat") == "mean" and features.blocks is not None:
+        return features.blocks  # cg.train.checks allowed only concat and mean
+    return [(cfg.arch.name, slice(None))]
 
 
 @dataclass

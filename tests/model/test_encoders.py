@@ -5,7 +5,7 @@ import pytest
 import torch
 from hydra.utils import instantiate
 
-from cg.graph.build import build_graph
+from cg.graph.build import build_graph, isolated
 from tests.conftest import CONF, compose_config
 
 MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml"))
@@ -42,3 +42,21 @@ def test_rows_are_the_rows_of_the_full_output(model: str, tmp_path) -> None:
         assert torch.allclose(net(data, rows=rows), net(data)[rows], atol=1e-6)
     for restricted, full in zip(*grads):  # equal up to float32 rounding of differently ordered sums
         assert (restricted - full).abs().max() <= 1e-5 * full.abs().max().clamp(min=1)
+
+
+def test_room_nodes_start_at_clip_and_move_only_the_rooms(tmp_path) -> None:
+    cfg = compose_config(["model=room_nodes", "arch=convnext"], tmp_path)
+    net = instantiate(cfg.model.net)
+    graph = _graph(cfg, cfg.arch.dim)
+    data, rooms = graph.data, graph.room_nodes
+    unit = torch.nn.functional.normalize(data.x, dim=1)
+    assert torch.allclose(net(data), unit)  # untrained: every node is its CLIP direction (zero-shot)
+    with torch.no_grad():
+        net.offset[1] = 1.0
+    moved = net(data)
+    assert torch.allclose(moved[rooms[1]], unit[rooms[1]] + 1.0)
+    untouched = torch.ones(len(unit), dtype=torch.bool)
+    untouched[rooms[1]] = False
+    assert torch.allclose(moved[untouched], unit[untouched])  # objects and the other rooms stay
+    queries = isolated(data.x[:5])  # queries alone carry no room slot: no offset, whatever their index
+    assert torch.allclose(net(queries), unit[:5])

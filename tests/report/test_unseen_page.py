@@ -130,3 +130,12 @@ def test_missing_cells_name_their_commands(page):
     missing = page.split("## Missing cells")[1]
     assert "`python -m cg.run method=cache selection=cv arch=rn50`" in missing
     assert "`python -m cg.run +experiment=ours_unseen arch=rn50 protocol.split.folds=5 protocol.split.fold=F`" in missing
+
+
+def test_the_verdict_puts_both_protocols_side_by_side(page):
+    verdict = section(page, "Verdict across the two protocols")
+    house = np.mean(RECOMMENDED[0]) - np.mean(ZERO)
+    nested = np.mean([NESTED_OURS[o] - NESTED_ZERO[o] for o in ALL])
+    # 6 Housekeep test objects (one tie) cannot reach p < 0.05; the 10 nested objects do
+    assert (f"- {REC} (cv): gain over zero-shot on vit/rn50/convnext: Housekeep's split {house:+.3f}, "
+            f"nested CV {nested:+.3f}; significant in both on 0 of 1 backbones.") in verdict
