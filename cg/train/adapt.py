@@ -22,6 +22,7 @@ from cg.train.inference import object_scores
 from cg.train.pipeline import setup
 from cg.train.selection import Rounds, best, candidates
 
+
 @dataclass(frozen=True)
 class Labelled:
     """The nodes of the objects a selection may read labels of: node ids ``(n,)``, their objects ``(n,)``,

@@ -12,9 +12,18 @@ from tests.conftest import ROOT
 from tests.sweep.conftest import sweep_runs
 
 
-@pytest.mark.parametrize("name", ["prototypes_cv", "room_nodes_cv"])
-def test_the_cv_sweeps_compose_at_every_bound(name):
-    spec = load_spec(ROOT / "sweeps" / f"{name}.yaml")
+CV_SWEEPS = sorted((ROOT / "sweeps").glob("*_cv.yaml"))
+
+
+def test_every_shipped_sweep_is_tested_here_or_with_the_t_and_k_sweeps():
+    shipped = set((ROOT / "sweeps").glob("*.yaml"))
+    assert {p.stem for p in CV_SWEEPS} == {"prototypes_cv", "room_nodes_cv"}
+    assert shipped == set(CV_SWEEPS) | set((ROOT / "sweeps").glob("temperature_k*.yaml"))
+
+
+@pytest.mark.parametrize("path", CV_SWEEPS, ids=[p.stem for p in CV_SWEEPS])
+def test_the_cv_sweeps_compose_at_every_bound(path):
+    spec = load_spec(path)
     assert spec.objective == "best_val_cv_mAP" and "selection=cv" in spec.overrides
     check_space(spec, list(spec.overrides))
 

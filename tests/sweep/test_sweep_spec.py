@@ -10,7 +10,7 @@ from cg.sweep.compose import check_space
 from tests.conftest import ROOT
 from tests.sweep.conftest import TINY
 
-SHIPPED = sorted((ROOT / "sweeps").glob("*.yaml"))
+SHIPPED = sorted((ROOT / "sweeps").glob("temperature_k*.yaml"))  # the CV sweeps: tests/sweep/test_sweep_cv.py
 
 
 def write(tmp_path: Path, text: str) -> Path:
