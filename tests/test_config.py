@@ -13,14 +13,15 @@ from cg.graph.build import edge_spec
 from cg.train.loop import loss_function
 from tests.conftest import CONF, compose_config
 
-GROUPS = ["method", "encoder", "arch", "features", "protocol", "edges", "model", "loss", "sampling", "inference",
-          "train", "evaluate", "extract", "paths", "tracking"]
+GROUPS = ["method", "encoder", "arch", "features", "protocol", "selection", "labels", "edges", "model", "loss",
+          "sampling", "inference", "train", "evaluate", "extract", "paths", "tracking"]
 OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
+ONLY_WITH = {"arch=ensemble_mean": ["method=prototypes"], "labels=housekeep_soft": ["method=prototypes"]}
 
 
 @pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
 def test_every_option_composes(group, option, tmp_path):
-    cfg = compose_config([f"{group}={option}"], tmp_path)
+    cfg = compose_config([f"{group}={option}", *ONLY_WITH.get(f"{group}={option}", [])], tmp_path)
     checked = validate(cfg)  # every interpolation resolves and every value fits its group's schema
     assert getattr(checked, group) == OmegaConf.to_object(OmegaConf.merge(
         OmegaConf.structured(type(getattr(checked, group))), OmegaConf.to_container(cfg[group], resolve=True)))
@@ -86,6 +87,15 @@ def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tm
     ("protocol.split.folds=5 protocol.split.fold=5", "protocol.split.fold=5: expected 0 <= fold < folds=5"),
     ("seed=-1", "seed=-1: expected an integer >= 0"),
     ("tracking.experiment=''", "tracking.experiment='': expected an experiment name"),
+    ("selection=cv selection.folds=1", "selection.folds=1: expected >= 2"),
+    ("method=prototypes method.search.pull=[]", "method.search.pull"),
+    ("method=cache method.search.beta=[fast]", "method.search.beta"),
+    ("labels=housekeep_soft", "labels=housekeep_soft gives soft room scores"),
+    ("arch=ensemble_mean", "arch=ensemble_mean averages per-backbone fits"),
+    ("method=prototypes arch=ensemble_mean arch.combine=median", "arch.combine='median'"),
+    ("method=wise method.adapter.steps=-1", "method.adapter.steps=-1: expected an integer >= 0"),
+    ("method=prototypes method.adapter.lr=0", "method.adapter.lr=0: expected a number > 0"),
+    ("method=prototypes labels=housekeep_top labels.min_agreement=2", "labels.min_agreement=2"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)

@@ -22,6 +22,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from cg.config.schemas import Config
 from cg.errors import ConfigError
+from cg.train.checks import check_methods
 
 __all__ = ["CONF", "ConfigError", "check_targets", "compose", "default_choices", "project_targets", "validate"]
 
@@ -94,6 +95,7 @@ def validate(cfg: DictConfig) -> Config:
         raise ConfigError(_describe(error, plain)) from None
     checked = OmegaConf.to_object(merged)
     checked.check()
+    check_methods(cfg)
     _build_split(cfg)
     return checked
 

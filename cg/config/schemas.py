@@ -65,8 +65,8 @@ class EvaluateSchema:
         one_of("evaluate.ties", self.ties, TIE_POLICIES)
 
 
-GROUPS = ("paths", "tracking", "evaluate", "method", "encoder", "arch", "features", "protocol", "edges", "model",
-          "loss", "sampling", "train", "inference", "extract")
+GROUPS = ("paths", "tracking", "evaluate", "method", "encoder", "arch", "features", "protocol", "selection", "labels",
+          "edges", "model", "loss", "sampling", "train", "inference", "extract")
 
 
 def known_groups(key: str, groups: list[str]) -> None:
@@ -79,6 +79,8 @@ class MethodSchema:
     name: str = MISSING
     groups: List[str] = field(default_factory=list)  # the groups it reads: a run logs them, reports compare them
     prepare: Target = field(default_factory=dict)  # cfg -> the job a run executes
+    adapter: Optional[Target] = None  # method=prototypes|wise|cache: the adapter fitted (cg.train.adapt)
+    search: Optional[Dict[str, Any]] = None  # ... and the grid selection= chooses its settings from
 
     def check(self) -> None:
         known_groups("method.groups", self.groups)
@@ -97,14 +99,16 @@ class EncoderSchema:
 @dataclass
 class ArchSchema:
     name: str = MISSING
-    model: str = MISSING
+    model: Optional[str] = MISSING  # null for the ensembles of the released text features
     pretrained: Optional[str] = None
     weights: Optional[str] = None  # a local state dict instead of the hub tag
     dim: int = MISSING
-    released_text: str = MISSING
+    released_text: Any = MISSING  # the stem of the released text-embedding files, or a list (an ensemble)
+    combine: Optional[str] = None  # an ensemble's: concat (one feature) | mean (per-backbone fits averaged)
 
     def check(self) -> None:
         positive("arch.dim", self.dim)
+        one_of("arch.combine", self.combine, (None, "concat", "mean"))
         if self.weights is not None:
             expect(Path(self.weights).is_file(), "arch.weights", self.weights, "an existing weights file")
 
@@ -125,6 +129,27 @@ class ProtocolSchema:
 
     def check(self) -> None:
         has_target("protocol.split", self.split)
+
+
+@dataclass
+class SelectionSchema:
+    _target_: str = MISSING  # cg.train.selection: ValSelection | CrossValidation
+    folds: Optional[int] = None
+    seed: Optional[int] = None
+
+    def check(self) -> None:
+        if self.folds is not None:
+            expect(self.folds >= 2, "selection.folds", self.folds, ">= 2")
+
+
+@dataclass
+class LabelsSchema:
+    _target_: str = MISSING  # cg.train.labels: ReleasedLabels | HousekeepTop | HousekeepSoft
+    min_agreement: Optional[float] = None
+
+    def check(self) -> None:
+        if self.min_agreement is not None:
+            expect(0 < self.min_agreement <= 1, "labels.min_agreement", self.min_agreement, "null or a fraction in (0, 1]")
 
 
 @dataclass
@@ -241,6 +266,8 @@ class Config:
     arch: ArchSchema = field(default_factory=ArchSchema)
     features: FeaturesSchema = field(default_factory=FeaturesSchema)
     protocol: ProtocolSchema = field(default_factory=ProtocolSchema)
+    selection: SelectionSchema = field(default_factory=SelectionSchema)
+    labels: LabelsSchema = field(default_factory=LabelsSchema)
     edges: EdgesSchema = field(default_factory=EdgesSchema)
     model: ModelSchema = field(default_factory=ModelSchema)
     loss: LossSchema = field(default_factory=LossSchema)

@@ -11,11 +11,11 @@ from collections.abc import Mapping
 from torch import nn
 
 from cg.errors import UserError
-from cg.model.encoders import GATEncoder, GCNEncoder, MLPEncoder, PropagationEncoder, SAGEEncoder
+from cg.model.encoders import GATEncoder, GCNEncoder, MLPEncoder, PropagationEncoder, RoomNodeEncoder, SAGEEncoder
 
 ENCODERS: Mapping[str, type[nn.Module]] = {
     f"{cls.__module__}.{cls.__name__}": cls
-    for cls in (GCNEncoder, GATEncoder, SAGEEncoder, MLPEncoder, PropagationEncoder)
+    for cls in (GCNEncoder, GATEncoder, SAGEEncoder, MLPEncoder, PropagationEncoder, RoomNodeEncoder)
 }
 _PLAIN = (bool, int, float, str, type(None))
 

@@ -11,7 +11,8 @@ import yaml
 
 from cg.config import CONF, compose
 
-GROUPS = ("method", "arch", "features", "protocol", "inference", "edges", "model", "loss", "sampling")
+GROUPS = ("method", "arch", "features", "protocol", "selection", "labels", "inference", "edges", "model", "loss",
+          "sampling")
 NUMBERS = ("loss.temperature", "sampling.k")
 
 

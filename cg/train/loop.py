@@ -27,6 +27,13 @@ def sampler_for(cfg, graph: KnowledgeGraph) -> Sampler:
     return instantiate(cfg)(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room, graph.pos_weight)
 
 
+def check_sampler(cfg, node_room: torch.Tensor, n_rooms: int) -> None:
+    """Build the sampler of ``cfg`` over training nodes of rooms ``node_room (n,)`` (then ``n_rooms`` room nodes)
+    to check its settings against them (K against the negatives there are), drawing no random number."""
+    n = len(node_room)
+    instantiate(cfg)(torch.arange(n, n + n_rooms), torch.arange(n), node_room, torch.ones(n))
+
+
 def loss_function(cfg) -> Callable:
     """The loss of ``cfg.fn`` (conf/loss, a ``_partial_`` config) as a plain ``functools.partial``.
 
@@ -69,6 +76,7 @@ def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optim
     """
     # the untrained network is a candidate too: a model that never beats its start on val keeps it
     result = FitResult(0, validate(model), 0)
+    result.history.append({"epoch": 0, "val_mAP": result.best_val})
     log({"val_mAP": result.best_val}, 0)
     best_state, stale = copy.deepcopy(model.state_dict()), 0
     progress = tqdm(range(1, cfg.epochs + 1), desc="train", disable=not cfg.progress)
@@ -89,3 +97,10 @@ def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optim
             break
     model.load_state_dict(best_state)
     return result
+
+
+def train_for(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, epochs: int,
+              log: Callable[[dict, int], None], generator) -> None:
+    """``epochs`` optimisation steps with no validation (a refit whose length was chosen elsewhere)."""
+    for epoch in range(1, epochs + 1):
+        log({"train_loss": train_step(model, graph, sampler, loss_fn, optimizer, generator)}, epoch)

@@ -14,18 +14,17 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from cg import data
-from cg.errors import ConfigError
 from cg.evaluate.results import Evaluation, evaluate
 from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
-from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph, clique_order
 from cg.graph.soft_scores import agreement_with, best_room
-from cg.model.checkpoint import load_released
-from cg.train.artifacts import log_training_artifacts
-from cg.train.inference import affinities, object_scores
-from cg.train.loop import adam, fit, loss_function, sampler_for
 from cg.tracking import Tracker
+from cg.train.artifacts import log_training_artifacts
+from cg.train.graph_cv import cross_validated
+from cg.train.inference import object_scores
+from cg.train.loop import check_sampler
 from cg.train.protocol import Split
+from cg.train.trainer import Trainer, make_graph, nodes_of
 
 Job = Callable[[Tracker], Evaluation]  # what a method's prepare step returns: the work done inside the run
 
@@ -83,11 +82,14 @@ def split_tags(s: Setup) -> dict[str, int]:
     return {f"cg.split.{name}": n for name, n in s.split.sizes().items()}
 
 
-def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator) -> KnowledgeGraph:
-    pos, neg = annotation_scores(s.features.objects, cfg.edges.min_agreement)
-    train = s.split.train[clique_order(s.object_room[s.features.node_object[s.split.train]])]
-    return build_graph(s.features.x[train], s.features.node_object[train], s.object_room, s.features.rooms,
-                       pos, neg, cfg.edges, generator)
+def relabelled(s: Setup, known: torch.Tensor, source) -> Setup:
+    """``s`` with the rooms of the ``known`` objects taken from the label source ``source`` (conf/labels);
+    every other object, the test objects among them, keeps its released room (what it is scored on).
+    Soft labels count by their best room (``cg.train.checks`` refuses them for graphs before a run)."""
+    names = [s.features.objects[i] for i in known.tolist()]
+    object_room = s.object_room.clone()
+    object_room[known] = source(names, s.object_room[known], len(s.features.room_names)).argmax(dim=1)
+    return Setup(s.features, s.split, object_room, np.eye(s.truth.shape[1], dtype=bool)[object_room.numpy()])
 
 
 def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[str, float]:
@@ -98,45 +100,34 @@ def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[
     return {f"cg.annotation_gt.{k}": round(float(v), 6) for k, v in agreement_with(best, object_room.numpy()).items()}
 
 
-def make_model(cfg: DictConfig):
-    model = instantiate(cfg.model.net)
-    if cfg.model.init == "released":
-        if cfg.arch.name != "vit":
-            raise ConfigError(f"model.init=released with arch={cfg.arch.name}: expected arch=vit (the released "
-                              "network was trained on ViT-H/14 features)")
-        try:
-            load_released(model, data.released_checkpoint())
-        except ValueError as error:
-            raise ConfigError(f"model.init=released with model.net {cfg.model.net._target_}: {error}") from None
-    return model
-
-
 def prepare_clipgraphs(cfg: DictConfig) -> Job:
-    """Build everything a CLIPGraphs run needs, so a value that cannot work fails before the run exists;
-    the job trains on the training graph, selects on val mAP and evaluates the test queries."""
+    """Build what a CLIPGraphs run needs, so a value that cannot work fails before the run exists; the job
+    trains on the training graph, chooses its epoch by ``selection=`` (val: early stopping on val mAP; cv: k
+    folds over the train and val objects, then a refit) and evaluates the test queries."""
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
-    graph = make_graph(cfg, s, generator)
-    model = make_model(cfg)
-    sampler = sampler_for(cfg.sampling, graph)
-    optimizer = adam(model, cfg.train)
-    loss_fn = loss_function(cfg.loss)
-
-    def scores_of(model, nodes):
-        return affinities(model, graph, *s.queries(nodes, cfg.inference.query), cfg.inference.rooms)
+    agreement = annotation_agreement(s.features.objects, s.object_room)
+    plan = instantiate(cfg.selection)(s.split, s.features.node_object)
+    s = relabelled(s, plan.known, instantiate(cfg.labels))
+    if plan.cv:  # the fold graphs are built in the run, in order; their K is checked now, drawing nothing
+        for fitted in [*(f for f, _ in plan.rounds), plan.final]:
+            check_sampler(cfg.sampling, s.object_room[s.features.node_object[nodes_of(s, fitted)]],
+                          len(s.features.room_names))
+    trainer = None if plan.cv else Trainer(cfg, s, make_graph(cfg, s, generator, nodes_of(s, plan.final)))
 
     def job(tracker) -> Evaluation:
-        tracker.set_tags({**s.features.tags, **split_tags(s), **{f"cg.graph.{k}": v for k, v in graph.counts.items()},
-                          **annotation_agreement(s.features.objects, s.object_room)})
-        validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
-        result = fit(model, graph, sampler, loss_fn, optimizer, cfg.train, validate, tracker.log_metrics, generator)
-        tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val,
-                             "epochs_run": result.epochs_run})
-        objects, scores = scores_of(model, s.split.test)
+        tracker.set_tags({**s.features.tags, **split_tags(s), **agreement})
+        trained = cross_validated(cfg, s, plan, tracker, generator) if plan.cv else trainer
+        if not plan.cv:
+            result = trained.fit(nodes_of(s, plan.rounds[0][1]), cfg.train, tracker.log_metrics, generator)
+            tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val,
+                                 "epochs_run": result.epochs_run})
+        tracker.set_tags({f"cg.graph.{k}": v for k, v in trained.graph.counts.items()})
+        objects, scores = trained.scores(s.split.test)
         evaluation = s.evaluate(objects, scores, cfg.evaluate.ties)
-        log_training_artifacts(tracker, cfg, model, graph, s, objects, scores)
+        log_training_artifacts(tracker, cfg, trained.model, trained.graph, s, objects, scores)
         return evaluation
 
     return job

@@ -7,7 +7,7 @@ from mlflow.tracking import MlflowClient
 from cg import data
 from cg.model.checkpoint import load_released
 from cg.run import run
-from cg.train.pipeline import make_model
+from cg.train.trainer import make_model
 from tests.conftest import compose_config
 
 
@@ -27,7 +27,7 @@ def test_clipgraphs_run_logs_curves_and_artifacts(real_data, tracking_uri, tmp_p
     assert len(client.get_metric_history(found.info.run_id, "train_loss")) == 10
     assert len(client.get_metric_history(found.info.run_id, "val_mAP")) == 6  # epoch 0 and every 2nd
     assert found.data.metrics["test_n_objects"] == 132
-    assert found.data.metrics["nodes_objects"] == 110 and found.data.metrics["nodes_rooms"] == 17
+    assert (found.data.tags["cg.graph.nodes_objects"], found.data.tags["cg.graph.nodes_rooms"]) == ("110", "17")
     artifacts = {a.path for a in client.list_artifacts(found.info.run_id)}
     assert {"model.pt", "tsne.png", "test_affinity.csv", "test_ranked_rooms.txt"} <= artifacts
 
