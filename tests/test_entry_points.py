@@ -87,7 +87,8 @@ def test_predict_a_known_object_from_a_trained_run(user):
         ranked = json.loads(done.stdout)
         scores = [row["score"] for row in ranked]
         assert len(ranked) == 17 and scores == sorted(scores, reverse=True)
-        assert [row["room"] for row in ranked] == rooms.split(", ")  # as the run itself ranked them
+        assert [row["room"] for row in ranked] == [r.strip("[]") for r in rooms.split(", ")]  # as the run ranked
+        assert sum(r.startswith("[") for r in rooms.split(", ")) == 1  # the true room marked
 
 
 def _artifact(user: User, run: dict, name: str) -> str:
@@ -100,7 +101,7 @@ def _artifact(user: User, run: dict, name: str) -> str:
 def test_sweep_then_rerun_its_best(user):
     before = git_status()
     done = user.run("python -m cg.sweep sweeps/temperature_k.yaml --n-trials 2")
-    best = user.outputs / "sweeps" / "temperature_k" / "experiment" / "best_temperature_k.yaml"
+    best = user.outputs / "sweeps" / "temperature_k" / "experiment" / "sweep_best_temperature_k.yaml"
     assert done.stdout.strip().splitlines()[-1] == str(best) and best.is_file()
     assert git_status() == before  # the best config is the study's, not a file of conf/
     rerun = next(line for line in best.read_text().splitlines() if line.startswith("# Rerun: "))
@@ -140,7 +141,7 @@ def test_images_from_a_synthetic_tree_to_a_prediction(user):
     common = f"protocol=seen features=images {arch} arch.pretrained=null images={tree} sampling.k=5"
     user.run(f"python -m cg.run -m method=zero_shot,clipgraphs {common}")  # Tables II, III
     user.run(f"python -m cg.run -m inference=text {common}")  # Table IV
-    image_runs = [r for r in user.runs("status = 'FINISHED'") if user.params(r["run_uuid"])["features"] == "images"]
+    image_runs = [r for r in user.runs("status = 'FINISHED'") if user.params(r["run_uuid"]).get("features") == "images"]
     assert len(image_runs) == 3
     for run in image_runs:
         assert user.tags(run["run_uuid"])["cg.features.random_init"] == "true"
@@ -150,8 +151,9 @@ def test_images_from_a_synthetic_tree_to_a_prediction(user):
     page = (user.home / "image-reports" / "images.md").read_text()
     for table in ("Table II", "Table III", "Table IV"):
         section = page.split(table)[1].split("##")[0]
-        vit = next(line for line in section.splitlines() if line.startswith("| ViT "))
-        assert "not run: needs image features" in vit
+        rows = {line.split(" |")[0]: line for line in section.splitlines() if line.startswith("| ")}
+        assert "| ViT (synthetic: random-init encoder)" in rows  # the generated runs, never as a plain ViT row
+        assert "not run: needs image features" in rows["| RN50"]
     trained = next(r for r in image_runs if user.params(r["run_uuid"])["method"] == "clipgraphs"
                    and user.params(r["run_uuid"])["inference"] == "nodes")
     image = next((tree / sorted(p.name for p in tree.iterdir())[0]).iterdir())

@@ -1,4 +1,6 @@
-"""The best trial as an experiment config: ``python -m cg.run +experiment=best_<study>`` reruns it."""
+"""The best trial as an experiment config: ``python -m cg.run +experiment=best_<study>`` reruns the exported
+one in ``conf/experiment``; the study folder's own copy is ``sweep_best_<study>``, another name, because Hydra
+looks in ``conf/`` before any extra search path and would find the exported file of an earlier sweep."""
 from __future__ import annotations
 
 import os
@@ -33,23 +35,28 @@ def experiment_config(overrides: list[str]) -> dict:
     return {"defaults": defaults, **body} if defaults else body
 
 
+def experiment_name(study: str, search_path: Path | None = None) -> str:
+    """``best_<study>`` in ``conf/experiment``, ``sweep_best_<study>`` in a study's own config folder."""
+    return f"sweep_best_{study}" if search_path else f"best_{study}"
+
+
 def rerun_command(study: str, search_path: Path | None = None) -> str:
-    """How to rerun the best trial: from ``conf/experiment/``, or from an extra config folder holding
-    ``experiment/best_<study>.yaml``."""
+    """How to rerun the best trial: from ``conf/experiment/``, or from the extra config folder
+    ``search_path`` holding ``experiment/sweep_best_<study>.yaml``."""
     extra = f"'hydra.searchpath=[file://{search_path}]' " if search_path else ""
-    return f"python -m cg.run {extra}+experiment=best_{study}"
+    return f"python -m cg.run {extra}+experiment={experiment_name(study, search_path)}"
 
 
 def write_best(directory: Path, study: str, spec: SweepSpec, base: tuple[str, ...], trial: FrozenTrial,
                search_path: Path | None = None) -> Path:
-    """Write ``<directory>/best_<study>.yaml`` (atomically: several workers may finish together);
+    """Write ``<directory>/<experiment_name>.yaml`` (atomically: several workers may finish together);
     ``search_path`` is the config folder it is found from, when that is not ``conf/``."""
     overrides = best_overrides(spec, base, trial)
     header = (f"# @package _global_\n"
               f"# Best trial {trial.number} of sweep {study} ({spec.objective} {trial.value:.4f}) from {spec.path}.\n"
               f"# Rerun: {rerun_command(study, search_path)}\n"
               f"# Overrides: {' '.join(overrides)}\n")
-    path = Path(directory) / f"best_{study}.yaml"
+    path = Path(directory) / f"{experiment_name(study, search_path)}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
     scratch = path.with_name(f".{path.name}.{os.getpid()}")
     scratch.write_text(header + yaml.safe_dump(experiment_config(overrides), sort_keys=False))

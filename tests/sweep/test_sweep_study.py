@@ -22,7 +22,7 @@ def test_a_sweep_prunes_nests_its_runs_and_prints_the_best_config_last(real_data
     argv = [str(tiny_spec), "--dir", str(options.directory)]
     assert main(argv) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    path = options.directory / "experiment" / "best_tiny.yaml"
+    path = options.directory / "experiment" / "sweep_best_tiny.yaml"
     assert lines[-1] == str(path) and lines[-2].startswith("best best_val_mAP ")
     assert sum(line.startswith("[") for line in lines) == 4  # a progress line per trial
 
@@ -44,8 +44,8 @@ def test_a_sweep_prunes_nests_its_runs_and_prints_the_best_config_last(real_data
             assert run.info.status == "FINISHED" and trial.value == run.data.metrics["best_val_mAP"]
     assert parent.info.status == "FINISHED" and parent.data.tags["sweep.best_trial"] == str(study.best_trial.number)
 
-    assert f"'hydra.searchpath=[file://{options.directory}]' +experiment=best_tiny" in path.read_text()
-    cfg = compose_config(["+experiment=best_tiny", f"hydra.searchpath=[file://{options.directory}]"], tmp_path,
+    assert f"'hydra.searchpath=[file://{options.directory}]' +experiment=sweep_best_tiny" in path.read_text()
+    cfg = compose_config(["+experiment=sweep_best_tiny", f"hydra.searchpath=[file://{options.directory}]"], tmp_path,
                          quick=False)
     assert cfg.loss.temperature == pytest.approx(study.best_params["loss.temperature"])
     assert cfg.sampling.k == study.best_params["sampling.k"] and cfg.train.epochs == 6
