@@ -160,9 +160,11 @@ def _mismatch(path: Path, entry: ManifestEntry) -> str | None:
     if ok:
         return None
     size = "unknown size" if entry.bytes is None else f"{entry.bytes} bytes"
+    # a file can differ in its sha256 alone: say so rather than print two equal size/blob pairs
+    sha256 = ("", "") if entry.sha256 is None else (f", sha256 {entry.sha256}", f", sha256 {found.sha256}")
     return (
-        f"expected {size}, git blob {entry.git_blob_sha1}; "
-        f"found {found.size} bytes, git blob {found.git_blob_sha1}"
+        f"expected {size}, git blob {entry.git_blob_sha1}{sha256[0]}; "
+        f"found {found.size} bytes, git blob {found.git_blob_sha1}{sha256[1]}"
     )
 
 

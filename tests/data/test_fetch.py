@@ -1,6 +1,8 @@
 """fetch / require / verify: sources, idempotence, and bad files at the source or in the cache."""
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import importlib
 import os
 import time
@@ -10,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import pytest
 
-from cg.data import DataError, fetch, load_manifest, require, verify
+from cg.data import DataError, fetch, git_blob_sha1, load_manifest, require, verify
 
 if TYPE_CHECKING:  # the fixture's type only; importing conftest at run time is ambiguous across test dirs
     from conftest import SmallMirror
@@ -166,3 +168,39 @@ def test_large_files_only_on_request(tmp_path: Path, data_mirror: Path) -> None:
 def test_bad_source_string(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="neither a directory nor"):
         fetch(source=str(tmp_path / "absent"), dest=tmp_path / "cache", progress=False)
+
+
+def _entry(small_mirror: SmallMirror, rel_path: str):
+    (entry,) = [e for e in small_mirror.manifest if e.path == rel_path]
+    return entry
+
+
+@pytest.mark.parametrize("field", ["sha256", "git_blob_sha1"])
+def test_each_hash_is_checked_on_its_own(small_mirror: SmallMirror, tmp_path: Path, field: str) -> None:
+    """A manifest row whose size and other hash match the file but this one does not: refused, in fetch and require."""
+    good = _entry(small_mirror, ROOMS)
+    other = b"not rooms.txt"
+    wrong = hashlib.sha256(other).hexdigest() if field == "sha256" else git_blob_sha1(other)
+    bad = dataclasses.replace(good, **{field: wrong})
+    cache = tmp_path / "cache"
+    with pytest.raises(DataError, match=f"{ROOMS}: the copy read from .* does not match") as info:
+        fetch(source=small_mirror.root, dest=cache, manifest=(bad,), progress=False)
+    assert wrong in str(info.value)  # the message says which value was expected
+    assert not (cache / ROOMS).exists()
+    fetch(source=small_mirror.root, dest=cache, manifest=(good,), progress=False)
+    with pytest.raises(DataError, match=f"{ROOMS}: cached file .* does not match the manifest"):
+        require(ROOMS, dest=cache, manifest=(bad,))
+    with pytest.raises(DataError, match=f"(?s)1 of 1 cached files.*{ROOMS}"):
+        verify(dest=cache, manifest=(bad,))
+
+
+def test_a_large_file_is_verified_by_its_blob_id_alone(small_mirror: SmallMirror, tmp_path: Path) -> None:
+    """Large rows have no size or sha256: their git blob id is all that stands between a download and use."""
+    data = small_mirror.file(ROOMS).read_bytes()
+    large = dataclasses.replace(_entry(small_mirror, ROOMS), bytes=None, sha256=None)
+    assert large.large and large.git_blob_sha1 == git_blob_sha1(data)
+    wrong = dataclasses.replace(large, git_blob_sha1=git_blob_sha1(data + b"\n"))
+    with pytest.raises(DataError, match="does not match"):
+        fetch(source=small_mirror.root, dest=tmp_path / "cache", include_large=True, manifest=(wrong,), progress=False)
+    assert fetch(source=small_mirror.root, dest=tmp_path / "cache", include_large=True, manifest=(large,),
+                 progress=False) == [tmp_path / "cache" / ROOMS]

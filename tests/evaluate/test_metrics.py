@@ -67,6 +67,18 @@ def test_expected_policy_is_the_mean_over_random_tie_orders():
     np.testing.assert_allclose(np.mean(hits, axis=0), metrics.hit_at_k(scores, truth, 2), atol=0.05)
 
 
+def test_index_policy_breaks_ties_by_room_order_at_17_rooms():
+    # numpy's default argsort is not stable beyond 16 elements; on this row it reorders the tied rooms
+    row = [2.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 1.0, 2.0, 1.0, 1.0, 2.0, 2.0, 1.0]
+    scores = np.array([row] * 17)
+    truth = np.eye(17, dtype=bool)  # row r: the truth is room r
+    # the rule by hand: 1 + rooms scoring more + tied rooms with a lower index
+    rank = [1 + sum(s > row[r] for s in row) + sum(s == row[r] for s in row[:r]) for r in range(17)]
+    for k in (1, 2, 3, 5, 8):
+        np.testing.assert_array_equal(metrics.hit_at_k(scores, truth, k, "index"), [float(x <= k) for x in rank])
+    np.testing.assert_allclose(metrics.reciprocal_rank(scores, truth, "index"), [1 / x for x in rank])
+
+
 def test_confusion_counts_top1():
     scores = np.array([[0.9, 0.1], [0.8, 0.2], [0.1, 0.9]])
     truth = one_hot([0, 1, 1], 2)

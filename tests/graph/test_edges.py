@@ -101,8 +101,13 @@ def test_negative_weight_policies() -> None:
     clamped = resolve_negative_weights(table, "clamp")
     assert len(clamped) == len(table) and (clamped.weight >= 0).all()
     assert torch.equal(clamped.weight[table.etype != 5], table.weight[table.etype != 5])
+    assert torch.equal(clamped.weight[table.etype == 5], torch.zeros(20))  # every type-5 weight is <= 0
+    assert torch.equal(clamped.src, table.src) and torch.equal(clamped.dst, table.dst)
     absolute = resolve_negative_weights(table, "abs")
     assert torch.equal(absolute.weight, table.weight.abs())
+    wrong = _of_type(absolute, 5)  # the magnitudes of NEG[object, room], both directions
+    assert wrong[(0, 6)] == wrong[(6, 0)] == pytest.approx(0.4) and wrong[(3, 5)] == pytest.approx(0.6)
+    assert wrong[(2, 7)] == 0.0 and wrong[(4, 7)] == pytest.approx(0.25)
     dropped = resolve_negative_weights(table, "drop")
     assert len(dropped) == len(table) - n_negative and dropped.counts()["wrong_room"] == 2
     assert _of_type(dropped, 5) == {(2, 7): 0.0, (7, 2): 0.0}

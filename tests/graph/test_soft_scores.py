@@ -83,6 +83,16 @@ def test_best_room() -> None:
     np.testing.assert_array_equal(best_room(RANKS, RECEP_ROOM, 3, min_agreement=0.8), [0, -1])
 
 
+def test_best_room_takes_the_best_receptacle_not_the_room_total() -> None:
+    # receptacle scores: room 0 has 1/2 and 1/2 (max 0.5, total 1.0), room 1 has 3/4 and 0 (max 0.75, mean
+    # 0.375), room 2 has 0.6: the best receptacle is room 1's; the best total room 0's, the best mean room 2's
+    ranks = np.array([[[2, 2]], [[2, 2]], [[1, 2]], [[0, 0]], [[1, 5]]])
+    recep_room = np.array([0, 0, 1, 1, 2])
+    np.testing.assert_array_equal(best_room(ranks, recep_room, 3), [1])
+    pos, _ = soft_scores(ranks, recep_room, 3)  # the soft score is the room's mean
+    np.testing.assert_allclose(pos, [[0.5, 0.375, 0.6]])
+
+
 def test_best_room_ties_go_to_lowest_room_and_all_zero_is_minus_one() -> None:
     ranks = np.array([[[1, 1], [0, -1]], [[1, 1], [0, 0]]])  # receptacles in rooms 1 and 0
     np.testing.assert_array_equal(best_room(ranks, np.array([1, 0]), 2), [0, -1])

@@ -8,8 +8,9 @@ import torch
 
 from cg.loss import clipgraphs_loss, infonce_loss, margin_loss, npair_loss, triplet_loss
 
-# B = 1, K = 2, D = 2, deliberately not unit length: cos(a, p) = 0.6, cos(a, n1) = 0, cos(a, n2) = -1/sqrt(2)
-ANCHOR = torch.tensor([[1.0, 0.0]])
+# B = 1, K = 2, D = 2, none of unit length (a loss that skips a normalisation sees other similarities):
+# cos(a, p) = 0.6, cos(a, n1) = 0, cos(a, n2) = -1/sqrt(2)
+ANCHOR = torch.tensor([[2.0, 0.0]])
 POSITIVE = torch.tensor([[3.0, 4.0]])
 NEGATIVES = torch.tensor([[[0.0, 2.0], [-1.0, 1.0]]])
 WEIGHT = torch.tensor([0.5])
@@ -50,8 +51,8 @@ def test_npair_loss_normalised_and_raw() -> None:
     expected = math.log(1 + math.exp((S_N1 - S_POS) / t) + math.exp((S_N2 - S_POS) / t))
     assert _call(npair_loss, temperature=t) == pytest.approx(expected, rel=1e-6)
     assert _call(npair_loss, temperature=t) == pytest.approx(_call(infonce_loss, temperature=t), rel=1e-6)
-    # raw dot products: a.p = 3, a.n1 = 0, a.n2 = -1
-    raw = math.log(1 + math.exp(-3.0) + math.exp(-4.0))
+    # raw dot products: a.p = 6, a.n1 = 0, a.n2 = -2
+    raw = math.log(1 + math.exp(-6.0) + math.exp(-8.0))
     assert _call(npair_loss, temperature=1.0, normalize=False) == pytest.approx(raw, rel=1e-6)
 
 
@@ -84,6 +85,18 @@ def test_mean_over_batch_and_gradients(name: str) -> None:
     loss.backward()
     for tensor in (anchor, positive, negatives):
         assert torch.isfinite(tensor.grad).all() and tensor.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("name", sorted(LOSSES))
+def test_every_loss_reads_cosines_only(name: str) -> None:
+    """Rescaling each embedding (anchor, positive, every negative by its own factor) leaves the loss unchanged."""
+    gen = torch.Generator().manual_seed(1)
+    anchor, positive, negatives = torch.randn(4, 3, generator=gen), torch.randn(4, 3, generator=gen), torch.randn(4, 5, 3, generator=gen)
+    weight = torch.rand(4, generator=gen)
+    fn, kwargs = LOSSES[name], HYPER[name]
+    scaled = (anchor * torch.tensor([3.0, 0.2, 7.0, 1.5])[:, None], positive * 4.0,
+              negatives * torch.linspace(0.1, 9.0, 20).view(4, 5, 1))
+    assert fn(*scaled, weight, **kwargs).item() == pytest.approx(fn(anchor, positive, negatives, weight, **kwargs).item(), rel=1e-5)
 
 
 @pytest.mark.parametrize("name", ["clipgraphs", "infonce", "npair"])

@@ -27,8 +27,8 @@ def test_gcn_learns_a_separable_toy_graph(tmp_path):
     torch.manual_seed(0)
     x, object_room, rooms = toy()
     n = len(object_room)
-    train = torch.arange(n)[torch.arange(n) % 4 != 0]
-    test = torch.arange(n)[torch.arange(n) % 4 == 0]
+    fold = torch.arange(n) % 4
+    train, val, test = torch.nonzero(fold >= 2).flatten(), torch.nonzero(fold == 1).flatten(), torch.nonzero(fold == 0).flatten()
     pos = np.full((n, 4), 0.5)
     neg = np.full((n, 4), 0.2)
     # rooms linked to nothing: before training their embeddings say nothing about their objects
@@ -39,16 +39,14 @@ def test_gcn_learns_a_separable_toy_graph(tmp_path):
     sampler = RoomAnchorSampler(graph.room_nodes, torch.arange(len(train)), graph.node_room, graph.pos_weight,
                                 k=5, batch_size=32)
     loss = lambda *a: clipgraphs_loss(*a, temperature=0.1)
-    truth = np.eye(4, dtype=bool)[object_room[test].numpy()]
+    def mean_ap(m, nodes):  # selection reads the val nodes only; the test nodes are scored once, at the end
+        _, scores = affinities(m, graph, x[nodes], torch.arange(len(nodes)), "graph")
+        return summarize(scores.numpy(), np.eye(4, dtype=bool)[object_room[nodes].numpy()])["mAP"]
 
-    def test_map(m):
-        _, scores = affinities(m, graph, x[test], torch.arange(len(test)), "graph")
-        return summarize(scores.numpy(), truth)["mAP"]
-
-    before = test_map(model)
+    before = mean_ap(model, test)
     train_cfg = OmegaConf.create({"epochs": 150, "eval_every": 10, "patience": 100, "progress": False})
     result = fit(model, graph, sampler, loss, torch.optim.Adam(model.parameters(), lr=0.01), train_cfg,
-                 test_map, lambda values, step: None, generator)
-    assert result.epochs_run == 150
+                 lambda m: mean_ap(m, val), lambda values, step: None, generator)
+    assert result.epochs_run == 150 and result.best_val > 0.85
     assert before < 0.7
-    assert test_map(model) > 0.95
+    assert mean_ap(model, test) > 0.95

@@ -8,6 +8,7 @@ from cg import data
 from cg.model.checkpoint import load_released
 from cg.run import run
 from cg.train.pipeline import make_model
+from tests import reference
 from tests.conftest import compose_config
 
 
@@ -37,18 +38,53 @@ def test_same_seed_same_metrics(real_data, tracking_uri, tmp_path):
     assert results[0] == results[1]
 
 
-def test_zero_shot_on_unseen_test_objects(real_data, tracking_uri, tmp_path):
-    mAP = run(compose_config(["method=zero_shot", "arch=rn50"], tmp_path))
-    assert only_run().data.metrics["test_n_objects"] == 132
-    assert 0.3 < mAP < 0.6
+@pytest.mark.parametrize("arch, embeddings", [("rn50", "clip_RN50"), ("vit", "clip_ViT-H_14")])
+def test_zero_shot_on_unseen_test_objects(real_data, data_mirror, tracking_uri, tmp_path, arch, embeddings):
+    mAP = run(compose_config(["method=zero_shot", f"arch={arch}"], tmp_path))
+    metrics = only_run().data.metrics
+    # the same numbers from the raw files: cosine of the 132 test objects' text rows to the rooms', scikit-learn AP
+    want = reference.text_zero_shot(data_mirror, embeddings, reference.split(data_mirror)["test"])
+    assert metrics["test_n_objects"] == 132
+    assert mAP == pytest.approx(want["mAP"], abs=1e-6) and metrics["test_mAP"] == mAP
+    for k in (1, 3, 5):
+        assert metrics[f"test_hit{k}"] == pytest.approx(want[f"hit{k}"], abs=1e-12), k
+
+
+def metric_history(run_id: str, key: str) -> list[float]:
+    return [m.value for m in sorted(MlflowClient().get_metric_history(run_id, key), key=lambda m: m.step)]
+
+
+@pytest.fixture(scope="module")
+def default_run(real_data, tmp_path_factory):
+    """train_loss and metrics of the default configuration at 4 epochs, the baseline every axis must move."""
+    tmp_path = tmp_path_factory.mktemp("default")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+        patch.chdir(tmp_path)
+        run(compose_config(["train.epochs=4"], tmp_path))
+        found = only_run()
+        return metric_history(found.info.run_id, "train_loss"), found.data.metrics
 
 
 @pytest.mark.parametrize("override", ["model=mlp", "model=sage", "loss=triplet", "loss=npair", "edges=binary",
                                       "sampling=object_anchor", "sampling=hard_negative", "protocol.split.folds=5",
                                       "edges=no_same_room", "inference.rooms=alone", "arch=convnext"])
-def test_each_axis_switches_from_the_command_line(override, real_data, tracking_uri, tmp_path):
+def test_each_axis_switches_from_the_command_line(override, default_run, real_data, tracking_uri, tmp_path):
     mAP = run(compose_config(["train.epochs=4", *override.split()], tmp_path))
-    assert 0 < mAP <= 1
+    found = only_run()
+    key, value = override.split("=")
+    assert found.data.params[key] == value  # the choice is what ran and what was logged
+    metrics, losses = found.data.metrics, metric_history(found.info.run_id, "train_loss")
+    val = metric_history(found.info.run_id, "val_mAP")
+    assert len(losses) == 4 and len(val) == 2  # epoch 0 and the last epoch
+    assert metrics["test_mAP"] == mAP and metrics["best_val_mAP"] == max(val)
+    default_losses, default_metrics = default_run
+    changed = losses != default_losses or any(metrics[k] != default_metrics[k] for k in ("test_mAP", "best_val_mAP"))
+    assert changed, f"{override} ran exactly as the default configuration"
+    splits = [metrics[f"split_{s}"] for s in ("train", "val", "test")]
+    assert sum(splits) == 269 and metrics["test_n_objects"] == splits[2]
+    # Housekeep's split, or folds 0 (test) and 1 (val) of 5 over 269 objects: sizes 54, 54, 54, 54, 53
+    assert splits == ([161, 54, 54] if key == "protocol.split.folds" else [110, 27, 132])
 
 
 def test_released_checkpoint_loads_into_gcn_vit(real_data, tmp_path):
