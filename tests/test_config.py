@@ -21,7 +21,7 @@ OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml")
 def test_every_option_composes(group, option, tmp_path):
     cfg = compose_config([f"{group}={option}"], tmp_path)
     OmegaConf.to_container(cfg, resolve=True)  # every interpolation resolves
-    assert cfg.method.runner._target_
+    assert cfg.hydra.runtime.choices[group] == option  # the option asked for is the one composed
     if group == "model":
         instantiate(cfg.model.net)
     if group == "loss":

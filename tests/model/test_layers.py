@@ -135,7 +135,7 @@ def test_benchmark_smoke(capsys: pytest.CaptureFixture[str], monkeypatch: pytest
     for word in ("harness", "pyg", "dense", "pyg/harness", "s/epoch"):
         assert word in printed
     assert set(result["diffs"]) == {"harness", "csr", "dense"}
-    assert max(result["diffs"].values()) <= 1e-4
+    assert max(result["diffs"].values()) <= 1e-7  # the README says outputs agree with PyG within 1e-7
     assert all(t["epoch_s"] > 0 for t in result["timings"].values())
 
 

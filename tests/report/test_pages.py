@@ -26,12 +26,13 @@ ZERO_VIT = [0.5, 0.2, 0.25, 0.5, 1.0, 0.1]
 PAPER = {"method": "clipgraphs", "arch": "vit", "features": "released_text", "protocol": "unseen", "inference": "nodes",
          "edges": "paper", "model": "gcn", "loss": "clipgraphs", "sampling": "room_anchor",
          "loss.temperature": "0.1", "sampling.k": "10"}
-GRID = [  # (loss, model, test mAP, val mAP) of a 2 x 2 "+ablation=full" grid, edges=binary throughout
-    ("clipgraphs", "gcn", 0.2, 0.5), ("clipgraphs", "mlp", 0.4, 0.3), ("triplet", "gcn", 0.6, 0.8), ("triplet", "mlp", 0.3, 0.4),
+GRID = [  # (loss, model, test mAP, val mAP) of a 2 x 2 "+ablation=full" grid, edges=binary throughout;
+    # the best by val (triplet, gcn) is not the best by test (clipgraphs, mlp): the report must pick by val
+    ("clipgraphs", "gcn", 0.2, 0.5), ("clipgraphs", "mlp", 0.7, 0.3), ("triplet", "gcn", 0.6, 0.8), ("triplet", "mlp", 0.3, 0.4),
 ]
-TRIALS = [  # (trial, T, K, val mAP): trial 1 is rerun below, trial 2 is the best
-    ("0", "0.01", "5", 0.40), ("1", "0.03", "20", 0.50), ("2", "0.3", "40", 0.70), ("3", "1.0", "10", 0.60),
-    ("4", "0.1", "10", 0.45),
+TRIALS = [  # (trial, T, K, val mAP, test mAP): trial 1 is rerun below, trial 2 is the best by val, 0 and 4 by test
+    ("0", "0.01", "5", 0.40, 0.99), ("1", "0.03", "20", 0.50, 0.2), ("2", "0.3", "40", 0.70, 0.3),
+    ("3", "1.0", "10", 0.60, 0.25), ("4", "0.1", "10", 0.45, 0.99),
 ]
 
 
@@ -82,11 +83,11 @@ def fill(client, exp):
     client.set_terminated(full, "FINISHED", end_time=client.get_run(full).info.start_time + 120_000)
     study = parent(client, exp, "python -m cg.sweep sweeps/tk.yaml", role="sweep")
     client.log_text(study, "params:\n  loss.temperature: {type: float}\n  sampling.k: {type: int}\n", "sweep.yaml")
-    for trial, t, k, val in TRIALS + [("1", "0.03", "20", 0.55)]:
+    for trial, t, k, val, test in TRIALS + [("1", "0.03", "20", 0.55, 0.2)]:
         # trial 4 sits at the paper setting with a huge test mAP: sweep trials must never fill paper cells
         log_run(client, exp, {**PAPER, "loss.temperature": t, "sampling.k": k, "seed": "0",
                               "sweep.study": "tk", "sweep.trial": trial},
-                {"best_val_mAP": val, "test_mAP": 0.99},
+                {"best_val_mAP": val, "test_mAP": test},
                 tags={"mlflow.parentRunId": study, "cg.role": "trial", "sweep.study": "tk", "sweep.trial": trial})
 
 
@@ -161,7 +162,8 @@ def test_full_grid_means_per_axis_best_by_val_and_wall_time(reports):
     loss = grid.split("### `loss`")[1].split("###")[0]
     assert cells(loss, "triplet") == ["triplet", "2", "0.450 ± 0.212 (n=2)", "0.600 ± 0.283 (n=2)"]
     model = grid.split("### `model`")[1].split("Best")[0]
-    assert cells(model, "mlp") == ["mlp", "2", "0.350 ± 0.071 (n=2)", "0.350 ± 0.071 (n=2)"]
+    assert cells(model, "mlp") == ["mlp", "2", "0.500 ± 0.283 (n=2)", "0.350 ± 0.071 (n=2)"]
+    assert cells(loss, "clipgraphs") == ["clipgraphs", "2", "0.450 ± 0.354 (n=2)", "0.400 ± 0.141 (n=2)"]
     assert "Best configuration by val mAP: `loss=triplet edges=binary sampling=room_anchor model=gcn`" in grid
     assert "val mAP 0.800, test mAP 0.600" in grid
     wall = page.split("## Wall time of the grids")[1]
@@ -181,6 +183,7 @@ def test_sweep_table_and_figure(reports):
     header = cells(page, "study")
     got = dict(zip(header, row))
     assert got["finished trials"] == "5" and got["best val mAP"] == "0.700" and got["best trial"] == "2"
+    assert got["its test mAP"] == "0.300"
     assert got["best params"] == "`loss.temperature=0.3`, `sampling.k=40`"  # the study's search space, from sweep.yaml
     assert "![val mAP against T and K, tk](sweep_tk.png)" in page
     png = (reports[0] / "sweep_tk.png").read_bytes()

@@ -5,9 +5,6 @@ from importlib import resources
 import pytest
 import yaml
 
-from tests.conftest import ROOT
-
-TEX = ROOT.parent / "shared" / "paper" / "clipgraphs-paper.tex"
 TABLES = {"table:lang_baseline": "table1", "table:CLIP-untrained": "table2", "table:our-model": "table3",
           "table:lang-claim": "table4", "table:final-comparison": "table5"}
 ROWS = {"ConvNeXt": "convnext", "ViT": "vit", "RN50": "rn50", "RoBerta": "roberta", "GloVE": "glove",
@@ -36,10 +33,12 @@ def latex_tables(text: str) -> dict[str, dict[str, dict[str, str]]]:
 
 
 @pytest.fixture(scope="module")
-def tex_tables():
-    if not TEX.is_file():
-        pytest.skip(f"no paper at {TEX}")
-    return latex_tables(TEX.read_text())
+def tex_tables(data_mirror):
+    """The paper's tables; the paper lies beside the data mirror (``../shared/paper`` beside ``../shared/data``)."""
+    tex = data_mirror.parent / "paper" / "clipgraphs-paper.tex"
+    if not tex.is_file():
+        pytest.skip(f"no paper at {tex}")
+    return latex_tables(tex.read_text())
 
 
 @pytest.fixture(scope="module")

@@ -7,18 +7,21 @@ from collections import Counter
 
 import optuna
 import pytest
+from mlflow.tracking import MlflowClient
 from optuna.trial import TrialState
 
 from cg.sweep import load_spec, run_study
 from cg.sweep.__main__ import main
+from cg.sweep.parent import Tracking
+from cg.sweep.trial import Objective
 from tests.conftest import compose_config
 from tests.sweep.conftest import counted_runs, start_worker, sweep_runs, trial_states, wait_for
 
 COUNTED = {"COMPLETE", "PRUNED"}
 
 
-def test_a_sweep_prunes_nests_its_runs_and_prints_the_best_config_last(real_data, tracking_uri, tiny_spec, options,
-                                                                      tmp_path, capsys):
+def test_a_sweep_feeds_the_pruner_nests_its_runs_and_prints_the_best_config_last(real_data, tracking_uri, tiny_spec,
+                                                                                 options, tmp_path, capsys):
     argv = [str(tiny_spec), "--dir", str(options.directory), "--best-dir", str(options.best_dir)]
     assert main(argv) == 0
     lines = capsys.readouterr().out.strip().splitlines()
@@ -27,8 +30,7 @@ def test_a_sweep_prunes_nests_its_runs_and_prints_the_best_config_last(real_data
     assert sum(line.startswith("[") for line in lines) == 4  # a progress line per trial
 
     study = optuna.load_study(study_name="tiny", storage=f"sqlite:///{options.directory / 'optuna.db'}")
-    states = Counter(t.state for t in study.trials)
-    assert states[TrialState.PRUNED] >= 1 and states[TrialState.COMPLETE] >= 1 and len(study.trials) == 4
+    assert {t.state for t in study.trials} <= {TrialState.PRUNED, TrialState.COMPLETE} and len(study.trials) == 4
     (parent,), trials = sweep_runs(tracking_uri, "tiny")
     assert counted_runs(trials) == Counter(range(4))
     by_number = {int(r.data.tags["sweep.trial"]): r for r in trials}
@@ -38,16 +40,41 @@ def test_a_sweep_prunes_nests_its_runs_and_prints_the_best_config_last(real_data
         assert run.data.params["sweep.study"] == "tiny" and run.data.params["sweep.trial"] == str(trial.number)
         assert float(run.data.params["loss.temperature"]) == pytest.approx(trial.params["loss.temperature"])
         assert run.data.params["sampling.k"] == str(trial.params["sampling.k"])
+        # the pruner was fed every logged val mAP, at its epoch, and nothing else
+        val = MlflowClient(tracking_uri).get_metric_history(run.info.run_id, "val_mAP")
+        assert sorted((m.step, m.value) for m in val) == sorted(trial.intermediate_values.items())
         if trial.state == TrialState.PRUNED:
-            assert run.info.status == "KILLED" and "test_mAP" not in run.data.metrics
+            assert run.info.status == "KILLED" and "test_mAP" not in run.data.metrics and max(trial.intermediate_values) < 6
         else:  # the objective is the run's validation metric, never its test one
             assert run.info.status == "FINISHED" and trial.value == run.data.metrics["best_val_mAP"]
-    assert parent.info.status == "FINISHED" and parent.data.tags["sweep.best_trial"] == str(study.best_trial.number)
+            assert sorted(trial.intermediate_values) == [0, 2, 4, 6]
+    # the best trial is the finished run with the best val mAP, as MLflow recorded it
+    finished = [r for r in trials if r.info.status == "FINISHED"]
+    best_run = max(finished, key=lambda r: (r.data.metrics["best_val_mAP"], -int(r.data.tags["sweep.trial"])))
+    assert study.best_trial.number == int(best_run.data.tags["sweep.trial"])
+    assert parent.info.status == "FINISHED" and parent.data.tags["sweep.best_trial"] == best_run.data.tags["sweep.trial"]
+    assert parent.data.metrics["best_val_mAP"] == best_run.data.metrics["best_val_mAP"]
 
     cfg = compose_config(["+experiment=best_tiny", f"hydra.searchpath=[file://{options.best_dir.parent}]"], tmp_path,
                          quick=False)
-    assert cfg.loss.temperature == pytest.approx(study.best_params["loss.temperature"])
-    assert cfg.sampling.k == study.best_params["sampling.k"] and cfg.train.epochs == 6
+    assert cfg.loss.temperature == pytest.approx(float(best_run.data.params["loss.temperature"]))
+    assert cfg.sampling.k == int(best_run.data.params["sampling.k"]) and cfg.train.epochs == 6
+
+
+def test_a_pruned_trial_ends_killed_at_the_report_that_pruned_it(real_data, tracking_uri, tiny_spec, options):
+    """A pruner that prunes every value below 1.1 stops the trial at its first report (epoch 0), whatever it learns."""
+    spec = load_spec(tiny_spec)
+    study = optuna.create_study(study_name="always", direction="maximize", sampler=optuna.samplers.RandomSampler(seed=0),
+                                pruner=optuna.pruners.ThresholdPruner(lower=1.1))
+    parent = Tracking.open(tracking_uri, "clipgraphs").parent_run(study, spec, "test")
+    study.optimize(Objective(spec, spec.overrides, parent, options.directory, 1), n_trials=1)
+    (trial,) = study.trials
+    assert trial.state == TrialState.PRUNED and list(trial.intermediate_values) == [0]
+    (_,), (run,) = sweep_runs(tracking_uri, "always")
+    assert run.info.status == "KILLED" and run.data.tags["mlflow.parentRunId"] == parent
+    val = MlflowClient(tracking_uri).get_metric_history(run.info.run_id, "val_mAP")
+    assert [(m.step, m.value) for m in val] == [(0, trial.intermediate_values[0])]
+    assert not {"train_loss", "test_mAP", "best_val_mAP"} & set(run.data.metrics)  # stopped before any training step
 
 
 def test_a_killed_study_resumes_to_the_full_count_without_duplicates(real_data, tracking_uri, tiny_spec, options):
@@ -90,7 +117,8 @@ def test_two_workers_share_one_study_without_losing_or_repeating_a_trial(real_da
     parents, runs = sweep_runs(tracking_uri, "tiny")
     assert len(parents) == 1 and {r.data.tags["mlflow.parentRunId"] for r in runs} == {parents[0].info.run_id}
     assert counted_runs(runs) == Counter(t.number for t in counted) and len(runs) == 6
-    assert result.best.value == max(t.value for t in counted if t.state == TrialState.COMPLETE)
+    finished = [r for r in runs if r.info.status == "FINISHED"]  # both workers' complete trials, as MLflow has them
+    assert result.best.value == max(r.data.metrics["best_val_mAP"] for r in finished)
 
 
 def _counted(options) -> int:

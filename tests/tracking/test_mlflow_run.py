@@ -2,16 +2,18 @@
 import sqlite3
 
 import mlflow
+import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 
 from cg.run import run
 from cg.tracking import tracked_run
 from cg.tracking.store import open_store
+from tests import reference
 from tests.conftest import compose_config
 
 
-def test_baseline_run_logs_params_metrics_artifacts(real_data, tracking_uri, tmp_path):
+def test_baseline_run_logs_params_metrics_artifacts(real_data, data_mirror, tracking_uri, tmp_path):
     cfg = compose_config(["method=baseline", "encoder=vit"], tmp_path)
     mAP = run(cfg)
     client = MlflowClient(tracking_uri)
@@ -20,14 +22,19 @@ def test_baseline_run_logs_params_metrics_artifacts(real_data, tracking_uri, tmp
     params = found.data.params
     assert params["method"] == "baseline" and params["encoder"] == "vit"
     assert params["encoder.source.embeddings"] == "clip_ViT-H_14"
-    assert found.data.metrics["test_mAP"] == pytest.approx(mAP)
+    want = reference.text_zero_shot(data_mirror, "clip_ViT-H_14", reference.objects(data_mirror))  # from the raw files
+    assert found.data.metrics["test_mAP"] == mAP == pytest.approx(want["mAP"], abs=1e-6)
+    for k in (1, 3, 5):
+        assert found.data.metrics[f"test_hit{k}"] == pytest.approx(want[f"hit{k}"], abs=1e-12)
     assert {"test_hit1", "test_hit3", "test_hit5", "test_mrr", "test_n_objects"} <= set(found.data.metrics)
     artifacts = {a.path for a in client.list_artifacts(found.info.run_id)}
     assert {"config.yaml", "test_ranked_rooms.txt", "test_per_object.csv", "test_confusion.csv"} <= artifacts
     ranked = mlflow.artifacts.load_text(f"runs:/{found.info.run_id}/test_ranked_rooms.txt").splitlines()
     assert len(ranked) == 269
     obj, rooms = ranked[0].split(": ")
-    assert obj == "action_figure" and len(rooms.split(", ")) == 17
+    objects, room_rows = reference.embeddings(data_mirror, "clip_ViT-H_14")
+    order = np.argsort(-reference.cosine(objects[:1], room_rows)[0], kind="stable")
+    assert obj == "action_figure" and rooms.split(", ") == [reference.rooms(data_mirror)[i] for i in order]
 
 
 def test_a_failing_job_marks_its_run_failed(tracking_uri, tmp_path):

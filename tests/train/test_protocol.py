@@ -3,6 +3,7 @@ import torch
 
 from cg.features.sources import NodeFeatures
 from cg.train.protocol import SeenImages, UnseenObjects
+from tests import reference
 
 
 def features(n_objects: int, per_object: int, splits=None) -> NodeFeatures:
@@ -13,14 +14,22 @@ def features(n_objects: int, per_object: int, splits=None) -> NodeFeatures:
                         torch.randn(n_objects, 4), names, ["a", "b", "c"], "test")
 
 
-def test_housekeep_object_split(real_data):
+def test_housekeep_object_split(real_data, data_mirror):
     from cg import data
 
-    f = NodeFeatures(torch.zeros(269, 2), torch.arange(269), [None] * 269, torch.zeros(17, 2),
-                     torch.zeros(269, 2), data.objects(), data.rooms(), "test")
+    # two nodes per object, in a shuffled object order: the split must follow names, not positions
+    names = data.objects()[::-1]
+    node_object = torch.arange(269).repeat(2)
+    f = NodeFeatures(torch.zeros(538, 2), node_object, [None] * 538, torch.zeros(17, 2),
+                     torch.zeros(269, 2), names, data.rooms(), "test")
     split = UnseenObjects()(f)
-    assert split.sizes() == {"train": 110, "val": 27, "test": 132}
-    assert not set(split.train.tolist()) & set(split.test.tolist())
+    assert split.sizes() == {"train": 220, "val": 54, "test": 264}
+    for part, wanted in reference.split(data_mirror).items():
+        nodes = getattr(split, part)
+        assert sorted(names[i] for i in node_object[nodes].tolist()) == sorted(wanted * 2), part
+        assert torch.equal(nodes, nodes.sort().values)
+    parts = [set(p.tolist()) for p in (split.train, split.val, split.test)]
+    assert set().union(*parts) == set(range(538)) and sum(map(len, parts)) == 538
 
 
 def test_k_folds_partition_objects_and_never_leak():
