@@ -21,6 +21,7 @@ import json
 import os
 import random
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -29,6 +30,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from mutants import Mutant, mutants_of
+from mutation_fork import preload, run_pytest
 from mutation_times import TIMES_ENV
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,8 +82,9 @@ def coverage_map(tree: Path, folder: str) -> dict:
         command = pytest_argv(["--cov=cg", "--cov-context=test", "--cov-report=", folder])
         env = environment(tree, {"COVERAGE_FILE": str(data), TIMES_ENV: str(times)})
         result = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
-        if result.returncode != 0:
-            sys.exit(f"the unmutated tests of {folder} fail; fix them first:\n{result.stdout[-3000:]}")
+        outcome = json.loads(times.read_text()) if times.is_file() else None
+        if outcome is None or (result.returncode != 0 and not outcome["failed"]):
+            sys.exit(f"the unmutated tests of {folder} could not run:\n{result.stdout[-3000:]}")
         from coverage import CoverageData
 
         covered = CoverageData(basename=str(data))
@@ -90,26 +93,33 @@ def coverage_map(tree: Path, folder: str) -> dict:
         for name in covered.measured_files():
             rel = str(Path(name).resolve().relative_to(tree))
             lines[rel] = {str(n): sorted(c for c in contexts if c) for n, contexts in covered.contexts_by_lineno(name).items()}
-        result = {"lines": lines, "times": json.loads(times.read_text())}
+        result = {"lines": lines, **outcome}
     cached.parent.mkdir(parents=True, exist_ok=True)
     cached.write_text(json.dumps(result))
     return result
 
 
-def merged_maps(tree: Path) -> tuple[dict, dict]:
+def merged_maps(tree: Path) -> tuple[dict, dict, list[str]]:
+    """(path -> line -> contexts, node id -> seconds, the node ids that fail unmutated) of the whole suite."""
     lines: dict = defaultdict(lambda: defaultdict(set))
     times: dict = {}
+    broken: list[str] = []
     for folder in test_folders(tree):
         found = coverage_map(tree, folder)
+        for failed in found.get("failed", []):  # it fails unmutated: it can kill nothing, so it is never selected
+            print(f"warning: {failed} fails without a mutant; deselected", flush=True)
+            found["times"].pop(failed, None)
+            broken.append(failed)
         times.update(found["times"])
         for path, by_line in found["lines"].items():
             for line, contexts in by_line.items():
-                lines[path][int(line)].update(contexts)
-    return lines, times
+                lines[path][int(line)].update(c for c in contexts if c.rpartition("|")[0] not in broken)
+    return lines, times, broken
 
 
-def tests_for(mutant: Mutant, lines: dict, times: dict) -> list[str]:
-    """The node ids (or test files, or the module's folder) to run for ``mutant``, in running order."""
+def tests_for(mutant: Mutant, lines: dict, times: dict, slow: float) -> list[str]:
+    """The node ids (or test files, or the module's folder) to run for ``mutant``, in running order; tests of
+    other modules' folders slower than ``slow`` seconds are left out (the score is then a lower bound)."""
     module = Path(mutant.path).parts[1]
     contexts = set().union(*(lines.get(mutant.path, {}).get(n, set()) for n in range(mutant.line, mutant.end_line + 1)))
     chosen = set()
@@ -121,7 +131,9 @@ def tests_for(mutant: Mutant, lines: dict, times: dict) -> list[str]:
     whole = {c for c in chosen if "::" not in c}
     chosen = {c for c in chosen if c.split("::")[0] not in whole} | whole
     cost = lambda t: sum(v for k, v in times.items() if k == t or k.startswith(t + "::"))
-    return sorted(chosen, key=lambda t: (not t.startswith(f"tests/{module}/"), cost(t), t))
+    own = lambda t: t.startswith(f"tests/{module}/")
+    chosen = {t for t in chosen if own(t) or cost(t) <= slow}
+    return sorted(chosen, key=lambda t: (not own(t), cost(t), t)) or [f"tests/{module}"]
 
 
 def run_mutant(tree: Path, mutant: Mutant, tests: list[str], budget: float) -> tuple[str, float]:
@@ -131,13 +143,11 @@ def run_mutant(tree: Path, mutant: Mutant, tests: list[str], budget: float) -> t
     started = time.monotonic()
     try:
         target.write_bytes(mutant.apply(original))
-        result = subprocess.run(pytest_argv(["-x", *tests]), cwd=tree, env=environment(tree),
-                                capture_output=True, text=True, timeout=budget)
-        status = "survived" if result.returncode == 0 else "killed"
-        if result.returncode in (4, 5):  # usage error / nothing collected: the selection is broken, not the code
-            sys.exit(f"pytest could not run {tests}:\n{result.stdout[-2000:]}")
-    except subprocess.TimeoutExpired:
-        status = "timeout"
+        code, output = run_pytest(tree, ["-q", "-p", "no:cacheprovider", "-o", "addopts=", "-x", *tests],
+                                  environment(tree), budget)
+        status = "timeout" if code is None else "survived" if code == 0 else "killed"
+        if code in (4, 5):  # usage error / nothing collected: the selection is broken, not the code
+            sys.exit(f"pytest could not run {tests}:\n{output[-2000:]}")
     finally:
         target.write_bytes(original)
     return status, time.monotonic() - started
@@ -164,7 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ids", nargs="+", help="only these mutant ids (as printed) among the chosen ones")
     parser.add_argument("--list", action="store_true", help="print the chosen mutants and stop")
+    parser.add_argument("--slow", type=float, default=30.0,
+                        help="leave out other modules' tests slower than this many seconds (default 30)")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # so the temporary tree is removed
     with tempfile.TemporaryDirectory(prefix="cg-mutation-") as scratch:
         tree = Path(scratch) / "tree"
         shutil.copytree(ROOT, tree, ignore=IGNORED)
@@ -176,20 +189,22 @@ def main(argv: list[str] | None = None) -> int:
                 for m in found:
                     print(f"{module} {m.id} {m.path}:{m.line} {m.description}: {source_line(tree, m)}")
             return 0
-        results = run_all(tree, chosen)
+        results = run_all(tree, chosen, args.slow)
         report(tree, results)
     return 0
 
 
-def run_all(tree: Path, chosen: dict[str, list[Mutant]]) -> dict[str, list[tuple[Mutant, str]]]:
-    lines, times = merged_maps(tree)
+def run_all(tree: Path, chosen: dict[str, list[Mutant]], slow: float) -> dict[str, list[tuple[Mutant, str]]]:
+    lines, times, broken = merged_maps(tree)
+    deselect = [arg for node in broken for arg in ("--deselect", node)]
+    preload()
     results: dict[str, list[tuple[Mutant, str]]] = defaultdict(list)
     total, done = sum(map(len, chosen.values())), 0
     for module, found in chosen.items():
         for mutant in found:
-            tests = tests_for(mutant, lines, times)
+            tests = tests_for(mutant, lines, times, slow)
             budget = 30 + 3 * sum(v for k, v in times.items() if any(k == t or k.startswith(t) for t in tests))
-            status, seconds = run_mutant(tree, mutant, tests, budget)
+            status, seconds = run_mutant(tree, mutant, [*deselect, *tests], budget)
             results[module].append((mutant, status))
             done += 1
             print(f"[{done}/{total}] {status:8} {seconds:6.1f} s {mutant.id} {mutant.path}:{mutant.line} "

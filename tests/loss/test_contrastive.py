@@ -112,6 +112,17 @@ def test_temperature_must_be_positive(bad: float) -> None:
             fn(ANCHOR, POSITIVE, NEGATIVES, WEIGHT, temperature=bad)
 
 
+@pytest.mark.parametrize("name", sorted(LOSSES))
+def test_every_loss_checks_shapes(name: str) -> None:
+    fn, kwargs = LOSSES[name], HYPER[name]
+    for bad, message in (((ANCHOR, POSITIVE, torch.zeros(1, 2, 3), WEIGHT), "negatives"),
+                         ((ANCHOR, torch.zeros(2, 2), NEGATIVES, WEIGHT), "positive"),
+                         ((ANCHOR, POSITIVE, torch.zeros(1, 0, 2), WEIGHT), "K >= 1"),
+                         ((ANCHOR, POSITIVE, NEGATIVES, torch.zeros(2)), "pos_weight")):
+        with pytest.raises(ValueError, match=message):
+            fn(*bad, **kwargs)
+
+
 def test_shape_validation() -> None:
     with pytest.raises(ValueError, match="K >= 1"):
         clipgraphs_loss(ANCHOR, POSITIVE, torch.zeros(1, 0, 2), WEIGHT, temperature=0.1)
