@@ -50,6 +50,13 @@ class Mutant:
     new: str
     operator: str
     description: str
+    scope: tuple[int, int] | None = None  # lines whose tests can see it: a default's function body
+
+    @property
+    def lines(self) -> range:
+        """The lines whose covering tests run this mutant (a default argument: its function's body)."""
+        start, end = self.scope or (self.line, self.end_line)
+        return range(start, end + 1)
 
     @property
     def id(self) -> str:
@@ -187,12 +194,24 @@ def _main_guard(tree: ast.Module) -> set[int]:
     return found
 
 
+def _default_scopes(tree: ast.AST) -> dict[int, tuple[int, int]]:
+    """ids of nodes in a function's default arguments -> the line span of that function's body."""
+    scopes = {}
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = (node.body[0].lineno, node.end_lineno)
+            for default in [*node.args.defaults, *(d for d in node.args.kw_defaults if d is not None)]:
+                scopes.update({id(n): body for n in ast.walk(default)})
+    return scopes
+
+
 def mutants_of(root: Path, rel: str) -> list[Mutant]:
     """Every mutant of ``root / rel`` that still parses and differs from the original AST."""
     source = (root / rel).read_bytes()
     tree = ast.parse(source)
     lines = source.splitlines(keepends=True)
     skipped = _skipped_nodes(tree) | _docstrings(tree) | _main_guard(tree)
+    scopes = _default_scopes(tree)
     original = ast.dump(tree)
     found: dict[str, Mutant] = {}
     for node in ast.walk(tree):
@@ -201,7 +220,7 @@ def mutants_of(root: Path, rel: str) -> list[Mutant]:
         for line, col, end_line, end_col, new, operator, description in _edits(node, lines):
             if PRAGMA.encode() in lines[line - 1]:
                 continue
-            mutant = Mutant(rel, line, col, end_line, end_col, new, operator, description)
+            mutant = Mutant(rel, line, col, end_line, end_col, new, operator, description, scopes.get(id(node)))
             try:
                 changed = ast.dump(ast.parse(mutant.apply(source)))
             except SyntaxError:

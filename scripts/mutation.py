@@ -121,7 +121,7 @@ def tests_for(mutant: Mutant, lines: dict, times: dict, slow: float) -> list[str
     """The node ids (or test files, or the module's folder) to run for ``mutant``, in running order; tests of
     other modules' folders slower than ``slow`` seconds are left out (the score is then a lower bound)."""
     module = Path(mutant.path).parts[1]
-    contexts = set().union(*(lines.get(mutant.path, {}).get(n, set()) for n in range(mutant.line, mutant.end_line + 1)))
+    contexts = set().union(*(lines.get(mutant.path, {}).get(n, set()) for n in mutant.lines))
     chosen = set()
     for context in contexts:
         node, _, phase = context.rpartition("|")

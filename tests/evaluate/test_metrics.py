@@ -89,6 +89,9 @@ def test_confusion_counts_top1():
     (dict(scores=np.ones((2, 3)), truth=np.zeros((2, 3), bool)), "no positive"),
     (dict(scores=np.ones((2, 3)), truth=np.ones((3, 3), bool)), "same"),
     (dict(scores=np.full((1, 2), np.nan), truth=np.eye(2, dtype=bool)[:1]), "NaN"),
+    (dict(scores=np.array([[0.5, np.inf]]), truth=np.eye(2, dtype=bool)[:1]), "inf"),
+    (dict(scores=np.ones(3), truth=np.array([True, False, False])), "same"),  # a row, not an (N, R) matrix
+    (dict(scores=np.ones((2, 3)), truth=np.array([[True, False, False], [False, False, False]])), r"rows \[1\]"),
 ])
 def test_bad_input_is_named(bad, message):
     with pytest.raises(ValueError, match=message):

@@ -112,15 +112,38 @@ def test_temperature_must_be_positive(bad: float) -> None:
             fn(ANCHOR, POSITIVE, NEGATIVES, WEIGHT, temperature=bad)
 
 
+BAD_SHAPES = [  # (anchor, positive, negatives, pos_weight), the word the error must name; one fault each
+    ((ANCHOR, POSITIVE, torch.zeros(1, 2, 3), WEIGHT), "negatives"),  # D
+    ((ANCHOR, POSITIVE, torch.zeros(2, 2, 2), WEIGHT), "negatives"),  # B
+    ((ANCHOR, POSITIVE, torch.zeros(1, 2), WEIGHT), "negatives"),  # not (B, K, D)
+    ((ANCHOR, torch.zeros(2, 2), NEGATIVES, WEIGHT), "positive"),
+    ((ANCHOR[0], POSITIVE[0], NEGATIVES, WEIGHT), "anchor"),  # (D,) twice: not (B, D)
+    ((ANCHOR, POSITIVE, torch.zeros(1, 0, 2), WEIGHT), "K >= 1"),
+    ((ANCHOR, POSITIVE, NEGATIVES, torch.zeros(2)), "pos_weight"),
+    ((ANCHOR, POSITIVE, NEGATIVES, torch.zeros(1, 1)), "pos_weight"),
+]
+
+
 @pytest.mark.parametrize("name", sorted(LOSSES))
 def test_every_loss_checks_shapes(name: str) -> None:
     fn, kwargs = LOSSES[name], HYPER[name]
-    for bad, message in (((ANCHOR, POSITIVE, torch.zeros(1, 2, 3), WEIGHT), "negatives"),
-                         ((ANCHOR, torch.zeros(2, 2), NEGATIVES, WEIGHT), "positive"),
-                         ((ANCHOR, POSITIVE, torch.zeros(1, 0, 2), WEIGHT), "K >= 1"),
-                         ((ANCHOR, POSITIVE, NEGATIVES, torch.zeros(2)), "pos_weight")):
+    for bad, message in BAD_SHAPES:
         with pytest.raises(ValueError, match=message):
             fn(*bad, **kwargs)
+
+
+@pytest.mark.parametrize("name", sorted(LOSSES))
+def test_one_negative_is_enough(name: str) -> None:
+    one = NEGATIVES[:, :1]  # n1 alone: cos 0
+    loss = LOSSES[name](ANCHOR, POSITIVE, one, WEIGHT, **HYPER[name])
+    expected = {  # each formula with K = 1, s+ = 0.6, s- = 0
+        "clipgraphs": -math.exp(-0.5) * (S_POS - S_N1) / 0.1,
+        "infonce": math.exp(-0.5) * math.log(1 + math.exp((S_N1 - S_POS) / 0.1)),
+        "triplet": max(0.0, 3.0 - S_POS + S_N1),
+        "margin": (1 - S_POS) + max(0.0, S_N1 + 1.5),
+        "npair": math.log(1 + math.exp((S_N1 - S_POS) / 0.1)),
+    }[name]
+    assert loss.item() == pytest.approx(expected, rel=1e-5, abs=1e-7)
 
 
 def test_shape_validation() -> None:

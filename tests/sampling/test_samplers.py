@@ -136,6 +136,34 @@ def test_input_validation() -> None:
         _make(RoomAnchorSampler, k=2, batch_size=0)
 
 
+@pytest.mark.parametrize("cls, extra", [(RoomAnchorSampler, {}), (ObjectAnchorSampler, {}), (HardNegativeSampler, {"pool": 1})])
+def test_the_smallest_valid_settings_work(cls: type, extra: dict) -> None:
+    batch = _make(cls, k=1, batch_size=1, **extra).sample(_gen(), _embeddings())
+    _check_shapes(batch, 1, 1)
+
+
+@pytest.mark.parametrize("room_nodes, train_nodes, train_room, weight, message", [
+    (ROOM_NODES, TRAIN_NODES, TRAIN_ROOM.where(TRAIN_ROOM != 2, 4), POS_WEIGHT, r"train_node_room values must lie in 0\.\.3"),
+    (ROOM_NODES, TRAIN_NODES, TRAIN_ROOM.where(TRAIN_ROOM != 2, -1), POS_WEIGHT, "train_node_room values"),
+    (ROOM_NODES, TRAIN_NODES.where(TRAIN_NODES != 2, 0), TRAIN_ROOM, POS_WEIGHT, "distinct"),
+    (torch.tensor([40, 41, 41, 43]), TRAIN_NODES, TRAIN_ROOM, POS_WEIGHT, "distinct"),
+    (ROOM_NODES, TRAIN_NODES, TRAIN_ROOM[:19], POS_WEIGHT, r"train_node_room \(19,\) must be \(20,\)"),
+    (ROOM_NODES[None], TRAIN_NODES, TRAIN_ROOM, POS_WEIGHT, r"room_nodes \(1, 4\) must be 1-D"),
+    (ROOM_NODES, TRAIN_NODES[None], TRAIN_ROOM, POS_WEIGHT, "train_nodes"),
+    (ROOM_NODES[:0], TRAIN_NODES, TRAIN_ROOM, POS_WEIGHT, "at least one room"),
+    (ROOM_NODES, TRAIN_NODES[:0], TRAIN_ROOM[:0], POS_WEIGHT[:0], "at least one room and one training node"),
+])
+def test_each_bad_table_is_named(room_nodes, train_nodes, train_room, weight, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        RoomAnchorSampler(room_nodes, train_nodes, train_room, weight, k=1, batch_size=1)
+
+
+def test_k_and_batch_size_must_be_positive() -> None:
+    for k, batch_size in ((0, 1), (1, 0)):
+        with pytest.raises(ValueError, match=r"k \(\d\) and batch_size \(\d\) must be >= 1"):
+            _make(RoomAnchorSampler, k=k, batch_size=batch_size)
+
+
 def test_random_subset_is_uniform_over_allowed() -> None:
     allowed = torch.tensor([[True, False, True, True, False]]).expand(6000, 5)
     picks = random_subset(allowed, 2, _gen())
