@@ -17,17 +17,19 @@ PAPER = yaml.safe_load(resources.files("cg.report").joinpath("paper.yaml").read_
 ])
 def test_table1_matches_the_paper(real_data, data_mirror, encoder, embeddings):
     result = evaluate_table(TextEmbeddingScores(embeddings)(), ties="expected")
-    assert result.metrics["n_objects"] == 269
+    assert result.metrics["n_objects"] == 269 and result.notes == []
     exact = reference.text_zero_shot(data_mirror, embeddings, reference.objects(data_mirror))
     for metric, published in PAPER[encoder].items():
         assert result.metrics[metric] == pytest.approx(published, abs=0.005), metric
         assert result.metrics[metric] == pytest.approx(exact[metric], abs=1e-6), metric
 
 
-def test_glove_map_matches_and_ties_are_reported(real_data):
+def test_glove_map_matches_and_ties_are_reported(real_data, data_mirror):
     result = evaluate_table(TextEmbeddingScores("glove")(), ties="expected")
     assert result.metrics["mAP"] == pytest.approx(PAPER["glove"]["mAP"], abs=0.005)
-    assert any("all zeros" in note for note in result.notes)
+    objects, _ = reference.embeddings(data_mirror, "glove")
+    zero = int((np.abs(objects).sum(axis=1) == 0).sum())
+    assert zero == 183 and result.notes == ["183 object embeddings are all zeros: their 17 rooms tie (see the tie policy)"]
     # the policies bracket each other: pessimistic <= expected <= optimistic
     for k in (1, 3, 5):
         assert result.metrics[f"hit{k}_pessimistic"] <= result.metrics[f"hit{k}"] <= result.metrics[f"hit{k}_optimistic"]

@@ -54,6 +54,11 @@ def test_partial_tie_expected_hit():
     assert metrics.hit_at_k(scores, truth, 2)[0] == pytest.approx(1 / 3)
     assert metrics.hit_at_k(scores, truth, 3)[0] == pytest.approx(2 / 3)
     assert metrics.truth_ranks(scores, truth)[0][0] == 1 and metrics.truth_ranks(scores, truth)[1][0] == 3
+    # rank 2 at best, 4 at worst, 3 by room order (rooms 1, 2, 3 tie; the truth is the third of them)
+    for policy, rank in (("optimistic", 2), ("pessimistic", 4), ("index", 4)):
+        assert [metrics.hit_at_k(scores, truth, k, policy)[0] for k in range(1, 6)] == [float(k >= rank) for k in range(1, 6)]
+        assert metrics.reciprocal_rank(scores, truth, policy)[0] == pytest.approx(1 / rank), policy
+    assert metrics.reciprocal_rank(scores, truth)[0] == pytest.approx((1 / 2 + 1 / 3 + 1 / 4) / 3)
 
 
 def test_expected_policy_is_the_mean_over_random_tie_orders():
@@ -101,5 +106,7 @@ def test_bad_input_is_named(bad, message):
 def test_rank_metrics_need_one_true_room():
     with pytest.raises(ValueError, match="exactly one"):
         metrics.hit_at_k(np.ones((1, 3)), np.array([[True, True, False]]), 1)
+    with pytest.raises(ValueError, match="exactly one"):  # one bad row among good ones
+        metrics.reciprocal_rank(np.ones((2, 3)), np.array([[True, False, False], [False, True, True]]))
     with pytest.raises(ValueError, match="ties="):
         metrics.hit_at_k(np.ones((1, 3)), np.array([[True, False, False]]), 1, "random")

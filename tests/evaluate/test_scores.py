@@ -8,10 +8,10 @@ from cg.evaluate.scores import cosine_scores, mean_by_object, ranking_scores
 
 
 def test_cosine_scores_hand_values_and_an_all_zero_row():
-    scores = cosine_scores(torch.tensor([[3.0, 4.0], [0.0, 0.0], [-2.0, 0.0]], dtype=torch.float64),
-                           torch.tensor([[1.0, 0.0], [0.0, 2.0]]))
+    scores = cosine_scores(torch.tensor([[3.0, 4.0], [0.0, 0.0], [-2.0, 0.0], [0.03, 0.04]], dtype=torch.float64),
+                           torch.tensor([[0.1, 0.0], [0.0, 2.0]]))
     assert scores.dtype == torch.float32
-    torch.testing.assert_close(scores, torch.tensor([[0.6, 0.8], [0.0, 0.0], [-1.0, 0.0]]))
+    torch.testing.assert_close(scores, torch.tensor([[0.6, 0.8], [0.0, 0.0], [-1.0, 0.0], [0.6, 0.8]]))
 
 
 def test_mean_by_object_averages_each_objects_nodes():

@@ -96,6 +96,7 @@ def test_empty_graph() -> None:
     empty = torch.empty(2, 0, dtype=torch.long)
     assert torch.equal(gcn_normalized_adjacency(empty, torch.empty(0), 3).to_dense(), torch.zeros(3, 3))
     assert torch.equal(gcn_normalized_adjacency(empty, torch.empty(0), 3, add_self_loops=True).to_dense(), torch.eye(3))
+    assert gcn_normalized_adjacency(empty, None, 0).shape == (0, 0)  # no nodes at all is valid too
 
 
 def test_symmetric_edges_give_symmetric_matrix() -> None:
@@ -147,6 +148,10 @@ def test_rejects_many_negative_weights_with_count_and_min() -> None:
         (torch.tensor([[0.0, 1.0], [1.0, 0.0]]), torch.ones(2), 2, "integer tensor"),
         (torch.tensor([[0, 1], [1, 0]]), torch.ones(2, dtype=torch.long), 2, "float tensor"),
         (torch.tensor([[0, 1], [1, 0]]), torch.ones(2), -1, "non-negative int"),
+        (torch.tensor([[0, 1], [1, 0]]), torch.ones(2), 2.0, "non-negative int"),
+        (torch.tensor([[0, 1], [1, 0]]), torch.ones(2), True, "non-negative int"),
+        (torch.tensor([[0, 1], [1, 0]]) > 0, torch.ones(2), 2, "integer tensor"),
+        (torch.zeros(2, 2, 1, dtype=torch.long), torch.ones(2), 2, r"shape \(2, E\)"),
     ],
 )
 def test_rejects_malformed_input(edge_index, edge_weight, num_nodes, message) -> None:

@@ -89,3 +89,19 @@ def test_annotation_scores_follow_the_objects_order(real_data):
     np.testing.assert_array_equal(got_neg, neg[[7, 3]])
     filtered, _ = annotation_scores(names, 0.8)
     assert (filtered <= got_pos).all() and (filtered != got_pos).any()
+
+
+def test_same_room_cliques_become_dense_blocks_in_node_order(tmp_path):
+    """Two rooms of 70 single-node objects, built in clique order: one dense block per room, the room nodes in
+    none, and no gather in a product (the layout the README's speed section promises)."""
+    object_room = torch.arange(2).repeat_interleave(70)
+    n = len(object_room)
+    x = torch.randn(n, 4, generator=torch.Generator().manual_seed(0))
+    cfg = compose_config([], tmp_path)
+    g = build_graph(x, torch.arange(n), object_room, torch.eye(4)[:2], np.full((n, 2), 0.5), np.full((n, 2), 0.2),
+                    cfg.edges, torch.Generator().manual_seed(0))
+    adj = g.data.adj
+    assert adj.order is None and adj.starts == (0, 70) and [b.shape for b in adj.blocks] == [(70, 70), (70, 70)]
+    dense = adj.to_dense()
+    torch.testing.assert_close(adj.blocks[1], dense[70:140, 70:140], rtol=0, atol=0)
+    assert (dense[140:, 140:] != 0).sum() == 2  # the rooms see themselves (and their objects, in the rest)

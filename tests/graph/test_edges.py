@@ -130,6 +130,13 @@ def test_validate_weights() -> None:
         validate_weights(clean)
 
 
+def test_a_graph_without_object_nodes_has_room_self_edges_only() -> None:
+    empty = torch.empty(0, dtype=torch.long)
+    table = build_edges(empty, OBJECT_ROOM, 3, POS, NEG, EdgeSpec(), torch.Generator().manual_seed(0))
+    assert table.counts() == {"self": 3, "same_object": 0, "same_room": 0, "correct_room": 0, "wrong_room": 0}
+    assert torch.equal(table.src, torch.arange(3)) and torch.equal(table.dst, torch.arange(3))
+
+
 def test_self_edges_only() -> None:
     table = self_edges_only(4)
     assert torch.equal(table.src, torch.arange(4)) and torch.equal(table.dst, torch.arange(4))

@@ -123,6 +123,13 @@ def test_input_validation() -> None:
         soft_scores(RANKS, np.array([0, 1]), 3)
     with pytest.raises(ValueError, match="0..1"):
         best_room(RANKS, np.array([0, 1, 2]), 2)
+    with pytest.raises(ValueError, match="0..2"):
+        soft_scores(RANKS, np.array([-1, 0, 1]), 3)
+    with pytest.raises(ValueError, match="n_annotators>=1"):
+        soft_scores(RANKS[..., :0], RECEP_ROOM, 3)
+    with pytest.raises(ValueError, match="n_rooms must be >= 1, got 0"):
+        best_room(RANKS, RECEP_ROOM, 0)
+    assert soft_scores(RANKS[..., :1], np.zeros(3, dtype=int), 1)[0].shape == (2, 1)  # the smallest valid input
     with pytest.raises(ValueError, match="integers"):
         soft_scores(RANKS.astype(float), RECEP_ROOM, 3)
     for bad in (0.0, 1.5):

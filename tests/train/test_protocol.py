@@ -46,8 +46,29 @@ def test_k_folds_partition_objects_and_never_leak():
 
 
 def test_fold_values_are_checked():
-    with pytest.raises(ValueError, match="folds=2"):
-        UnseenObjects(folds=2)(features(10, 1))
+    for folds, fold in ((2, 0), (11, 0), (5, -1), (5, 5)):
+        with pytest.raises(ValueError, match=f"folds={folds}, fold={fold}: expected 3 <= folds <= 10"):
+            UnseenObjects(folds=folds, fold=fold)(features(10, 1))
+    for folds, fold, sizes in ((3, 0, (3, 4, 3)), (10, 9, (8, 1, 1)), (5, 4, (6, 2, 2))):  # the limits are valid
+        split = UnseenObjects(folds=folds, fold=fold)(features(10, 1))
+        assert (len(split.train), len(split.test), len(split.val)) == sizes
+
+
+def test_folds_follow_the_seed_and_take_the_next_fold_for_validation():
+    f = features(12, 1)
+    folds = [UnseenObjects(folds=4, fold=k, seed=2)(f) for k in range(4)]
+    for k, split in enumerate(folds):
+        assert torch.equal(split.val, folds[(k + 1) % 4].test)  # validation is fold k + 1
+        assert sorted(split.train.tolist()) == sorted(set(range(12)) - set(split.val.tolist()) - set(split.test.tolist()))
+    assert not torch.equal(folds[0].test, UnseenObjects(folds=4, fold=0, seed=3)(f).test)
+
+
+def test_an_empty_part_is_an_error(real_data, data_mirror):
+    names = reference.split(data_mirror)["train"][:2] + reference.split(data_mirror)["test"][:1]
+    f = NodeFeatures(torch.zeros(3, 2), torch.arange(3), [None] * 3, torch.zeros(3, 2), torch.zeros(3, 2),
+                     names, ["a", "b", "c"], "test")
+    with pytest.raises(ValueError, match=r"protocol=unseen: no \['val'\] nodes among the 3 objects"):
+        UnseenObjects()(f)
 
 
 def test_seen_split_is_15_5_10_per_object_and_seeded():
@@ -61,8 +82,24 @@ def test_seen_split_is_15_5_10_per_object_and_seeded():
 
 
 def test_seen_needs_image_nodes():
-    with pytest.raises(ValueError, match="features=images"):
-        SeenImages()(features(5, 1))
+    for per_object in (1, 2):
+        with pytest.raises(ValueError, match="features=images"):
+            SeenImages()(features(5, per_object))
+
+
+@pytest.mark.parametrize("n, sizes", [(3, (1, 1, 1)), (4, (2, 1, 1)), (6, (3, 1, 2)), (10, (5, 2, 3)), (30, (15, 5, 10))])
+def test_seen_cut_keeps_an_image_in_every_part(n, sizes):
+    split = SeenImages()(features(2, n))
+    f = features(2, n)
+    for part, size in zip((split.train, split.val, split.test), sizes):
+        assert torch.bincount(f.node_object[part], minlength=2).tolist() == [size, size]
+    assert sorted(torch.cat([split.train, split.val, split.test]).tolist()) == list(range(2 * n))
+
+
+def test_seen_cut_of_objects_with_fewer_images():
+    cut = SeenImages()._cut
+    assert [len(p) for p in cut(torch.arange(2))] == [1, 0, 1]  # two images: train and test
+    assert [len(p) for p in cut(torch.arange(1))] == [1, 0, 0]
 
 
 def test_released_split_is_followed():
