@@ -51,6 +51,7 @@ class Mutant:
     operator: str
     description: str
     scope: tuple[int, int] | None = None  # lines whose tests can see it: a default's function body
+    import_time: bool = False  # outside every function body: run once, when the module is imported
 
     @property
     def lines(self) -> range:
@@ -194,6 +195,12 @@ def _main_guard(tree: ast.Module) -> set[int]:
     return found
 
 
+def _in_functions(tree: ast.AST) -> set[int]:
+    """ids of the nodes inside some function's body (what runs when it is called, not at import)."""
+    return {id(n) for node in ast.walk(tree) if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            for stmt in (node.body if isinstance(node.body, list) else [node.body]) for n in ast.walk(stmt)}
+
+
 def _default_scopes(tree: ast.AST) -> dict[int, tuple[int, int]]:
     """ids of nodes in a function's default arguments -> the line span of that function's body."""
     scopes = {}
@@ -211,7 +218,7 @@ def mutants_of(root: Path, rel: str) -> list[Mutant]:
     tree = ast.parse(source)
     lines = source.splitlines(keepends=True)
     skipped = _skipped_nodes(tree) | _docstrings(tree) | _main_guard(tree)
-    scopes = _default_scopes(tree)
+    scopes, called = _default_scopes(tree), _in_functions(tree)
     original = ast.dump(tree)
     found: dict[str, Mutant] = {}
     for node in ast.walk(tree):
@@ -220,7 +227,8 @@ def mutants_of(root: Path, rel: str) -> list[Mutant]:
         for line, col, end_line, end_col, new, operator, description in _edits(node, lines):
             if PRAGMA.encode() in lines[line - 1]:
                 continue
-            mutant = Mutant(rel, line, col, end_line, end_col, new, operator, description, scopes.get(id(node)))
+            mutant = Mutant(rel, line, col, end_line, end_col, new, operator, description, scopes.get(id(node)),
+                            id(node) not in called and id(node) not in scopes)
             try:
                 changed = ast.dump(ast.parse(mutant.apply(source)))
             except SyntaxError:

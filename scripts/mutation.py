@@ -6,10 +6,11 @@ script installs coverage + pytest-cov for it, outside the project's environment,
 * Everything runs in a copy of the checkout in a temporary folder: a crash never leaves a mutated file here.
 * Which tests run for a mutant: those that executed its line, from a per-test coverage map of the whole
   suite (one coverage run per test folder, cached under ``outputs/mutation/`` by the hash of ``cg/``,
-  ``conf/`` and that folder); a line run inside a fixture brings the fixture's whole test file; a line
-  only run at import (a ``def`` line, a default, a module constant) or only in a subprocess brings the
-  module's own test folder (``tests/<module>``). Fastest first, the module's own folder before the rest,
-  stopping at the first failure (``-x``).
+  ``conf/`` and that folder); a line run inside a fixture brings the fixture's whole test file; a default
+  argument brings the tests of its function's body; a change outside every function (run at import) or on
+  a line only run in a subprocess brings the module's own test folder (``tests/<module>``). Fastest first,
+  the module's own folder before the rest, stopping at the first failure (``-x``); other modules' tests
+  slower than ``--slow`` seconds are left out. Runs fork from a process that imported the libraries once.
 * A mutant is killed when those tests fail, error or time out (limit: 30 s + 3 x their unmutated time).
 * ``--sample N`` draws N mutants per module with ``random.Random(seed)`` from the sorted mutant ids.
 """
@@ -121,6 +122,8 @@ def tests_for(mutant: Mutant, lines: dict, times: dict, slow: float) -> list[str
     """The node ids (or test files, or the module's folder) to run for ``mutant``, in running order; tests of
     other modules' folders slower than ``slow`` seconds are left out (the score is then a lower bound)."""
     module = Path(mutant.path).parts[1]
+    if mutant.import_time:  # the test that first imported the module says nothing about who reads the value
+        return [f"tests/{module}"]
     contexts = set().union(*(lines.get(mutant.path, {}).get(n, set()) for n in mutant.lines))
     chosen = set()
     for context in contexts:

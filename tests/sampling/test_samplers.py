@@ -136,6 +136,15 @@ def test_input_validation() -> None:
         _make(RoomAnchorSampler, k=2, batch_size=0)
 
 
+def test_a_room_with_one_training_node_is_an_anchor_too() -> None:
+    rooms = torch.tensor([0] * 19 + [1])  # room 1 holds node 38 alone
+    sampler = RoomAnchorSampler(ROOM_NODES[:2], TRAIN_NODES, rooms, POS_WEIGHT, k=1, batch_size=400)
+    batch = sampler.sample(_gen())
+    lonely = batch.anchor == 41
+    assert 100 < int(lonely.sum()) < 300  # each of the two rooms is half the anchors
+    assert set(batch.positive[lonely].tolist()) == {38} and set(batch.negatives[lonely].flatten().tolist()) <= set(range(0, 38, 2))
+
+
 @pytest.mark.parametrize("cls, extra", [(RoomAnchorSampler, {}), (ObjectAnchorSampler, {}), (HardNegativeSampler, {"pool": 1})])
 def test_the_smallest_valid_settings_work(cls: type, extra: dict) -> None:
     batch = _make(cls, k=1, batch_size=1, **extra).sample(_gen(), _embeddings())

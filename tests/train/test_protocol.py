@@ -106,3 +106,10 @@ def test_released_split_is_followed():
     f = features(2, 3, splits=["train", "val", "test"] * 2)
     split = SeenImages(use_released_split=True)(f)
     assert split.train.tolist() == [0, 3] and split.test.tolist() == [2, 5]
+
+
+def test_the_defaults_are_fold_0_seed_0_and_the_papers_ratio():
+    f = features(10, 30)
+    assert torch.equal(UnseenObjects(folds=5)(f).test, UnseenObjects(folds=5, fold=0, seed=0)(f).test)
+    default, explicit = SeenImages()(f), SeenImages(ratio=(15, 5, 10), seed=0, use_released_split=False)(f)
+    assert all(torch.equal(getattr(default, p), getattr(explicit, p)) for p in ("train", "val", "test"))
