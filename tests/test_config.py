@@ -25,6 +25,7 @@ def test_every_option_composes(group, option, tmp_path):
     checked = validate(cfg)  # every interpolation resolves and every value fits its group's schema
     assert getattr(checked, group) == OmegaConf.to_object(OmegaConf.merge(
         OmegaConf.structured(type(getattr(checked, group))), OmegaConf.to_container(cfg[group], resolve=True)))
+    assert cfg.hydra.runtime.choices[group] == option  # the option asked for is the one composed
     if group == "model":
         instantiate(cfg.model.net)
     if group == "loss":

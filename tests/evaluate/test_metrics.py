@@ -54,6 +54,11 @@ def test_partial_tie_expected_hit():
     assert metrics.hit_at_k(scores, truth, 2)[0] == pytest.approx(1 / 3)
     assert metrics.hit_at_k(scores, truth, 3)[0] == pytest.approx(2 / 3)
     assert metrics.truth_ranks(scores, truth)[0][0] == 1 and metrics.truth_ranks(scores, truth)[1][0] == 3
+    # rank 2 at best, 4 at worst, 3 by room order (rooms 1, 2, 3 tie; the truth is the third of them)
+    for policy, rank in (("optimistic", 2), ("pessimistic", 4), ("index", 4)):
+        assert [metrics.hit_at_k(scores, truth, k, policy)[0] for k in range(1, 6)] == [float(k >= rank) for k in range(1, 6)]
+        assert metrics.reciprocal_rank(scores, truth, policy)[0] == pytest.approx(1 / rank), policy
+    assert metrics.reciprocal_rank(scores, truth)[0] == pytest.approx((1 / 2 + 1 / 3 + 1 / 4) / 3)
 
 
 def test_expected_policy_is_the_mean_over_random_tie_orders():
@@ -67,6 +72,18 @@ def test_expected_policy_is_the_mean_over_random_tie_orders():
     np.testing.assert_allclose(np.mean(hits, axis=0), metrics.hit_at_k(scores, truth, 2), atol=0.05)
 
 
+def test_index_policy_breaks_ties_by_room_order_at_17_rooms():
+    # numpy's default argsort is not stable beyond 16 elements; on this row it reorders the tied rooms
+    row = [2.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 1.0, 2.0, 1.0, 1.0, 2.0, 2.0, 1.0]
+    scores = np.array([row] * 17)
+    truth = np.eye(17, dtype=bool)  # row r: the truth is room r
+    # the rule by hand: 1 + rooms scoring more + tied rooms with a lower index
+    rank = [1 + sum(s > row[r] for s in row) + sum(s == row[r] for s in row[:r]) for r in range(17)]
+    for k in (1, 2, 3, 5, 8):
+        np.testing.assert_array_equal(metrics.hit_at_k(scores, truth, k, "index"), [float(x <= k) for x in rank])
+    np.testing.assert_allclose(metrics.reciprocal_rank(scores, truth, "index"), [1 / x for x in rank])
+
+
 def test_confusion_counts_top1():
     scores = np.array([[0.9, 0.1], [0.8, 0.2], [0.1, 0.9]])
     truth = one_hot([0, 1, 1], 2)
@@ -77,6 +94,9 @@ def test_confusion_counts_top1():
     (dict(scores=np.ones((2, 3)), truth=np.zeros((2, 3), bool)), "no positive"),
     (dict(scores=np.ones((2, 3)), truth=np.ones((3, 3), bool)), "same"),
     (dict(scores=np.full((1, 2), np.nan), truth=np.eye(2, dtype=bool)[:1]), "NaN"),
+    (dict(scores=np.array([[0.5, np.inf]]), truth=np.eye(2, dtype=bool)[:1]), "inf"),
+    (dict(scores=np.ones(3), truth=np.array([True, False, False])), "same"),  # a row, not an (N, R) matrix
+    (dict(scores=np.ones((2, 3)), truth=np.array([[True, False, False], [False, False, False]])), r"rows \[1\]"),
 ])
 def test_bad_input_is_named(bad, message):
     with pytest.raises(ValueError, match=message):
@@ -86,5 +106,7 @@ def test_bad_input_is_named(bad, message):
 def test_rank_metrics_need_one_true_room():
     with pytest.raises(ValueError, match="exactly one"):
         metrics.hit_at_k(np.ones((1, 3)), np.array([[True, True, False]]), 1)
+    with pytest.raises(ValueError, match="exactly one"):  # one bad row among good ones
+        metrics.reciprocal_rank(np.ones((2, 3)), np.array([[True, False, False], [False, True, True]]))
     with pytest.raises(ValueError, match="ties="):
         metrics.hit_at_k(np.ones((1, 3)), np.array([[True, False, False]]), 1, "random")

@@ -3,6 +3,7 @@ import torch
 
 from cg.features.sources import NodeFeatures
 from cg.train.protocol import SeenImages, UnseenObjects
+from tests import reference
 
 
 def features(n_objects: int, per_object: int, splits=None) -> NodeFeatures:
@@ -13,14 +14,22 @@ def features(n_objects: int, per_object: int, splits=None) -> NodeFeatures:
                         torch.randn(n_objects, 4), names, ["a", "b", "c"], "test")
 
 
-def test_housekeep_object_split(real_data):
+def test_housekeep_object_split(real_data, data_mirror):
     from cg import data
 
-    f = NodeFeatures(torch.zeros(269, 2), torch.arange(269), [None] * 269, torch.zeros(17, 2),
-                     torch.zeros(269, 2), data.objects(), data.rooms(), "test")
+    # two nodes per object, in a shuffled object order: the split must follow names, not positions
+    names = data.objects()[::-1]
+    node_object = torch.arange(269).repeat(2)
+    f = NodeFeatures(torch.zeros(538, 2), node_object, [None] * 538, torch.zeros(17, 2),
+                     torch.zeros(269, 2), names, data.rooms(), "test")
     split = UnseenObjects()(f)
-    assert split.sizes() == {"train": 110, "val": 27, "test": 132}
-    assert not set(split.train.tolist()) & set(split.test.tolist())
+    assert split.sizes() == {"train": 220, "val": 54, "test": 264}
+    for part, wanted in reference.split(data_mirror).items():
+        nodes = getattr(split, part)
+        assert sorted(names[i] for i in node_object[nodes].tolist()) == sorted(wanted * 2), part
+        assert torch.equal(nodes, nodes.sort().values)
+    parts = [set(p.tolist()) for p in (split.train, split.val, split.test)]
+    assert set().union(*parts) == set(range(538)) and sum(map(len, parts)) == 538
 
 
 def test_k_folds_partition_objects_and_never_leak():
@@ -37,8 +46,29 @@ def test_k_folds_partition_objects_and_never_leak():
 
 
 def test_fold_values_are_checked():
-    with pytest.raises(ValueError, match="folds=2"):
-        UnseenObjects(folds=2)(features(10, 1))
+    for folds, fold in ((2, 0), (11, 0), (5, -1), (5, 5)):
+        with pytest.raises(ValueError, match=f"folds={folds}, fold={fold}: expected 3 <= folds <= 10"):
+            UnseenObjects(folds=folds, fold=fold)(features(10, 1))
+    for folds, fold, sizes in ((3, 0, (3, 4, 3)), (10, 9, (8, 1, 1)), (5, 4, (6, 2, 2))):  # the limits are valid
+        split = UnseenObjects(folds=folds, fold=fold)(features(10, 1))
+        assert (len(split.train), len(split.test), len(split.val)) == sizes
+
+
+def test_folds_follow_the_seed_and_take_the_next_fold_for_validation():
+    f = features(12, 1)
+    folds = [UnseenObjects(folds=4, fold=k, seed=2)(f) for k in range(4)]
+    for k, split in enumerate(folds):
+        assert torch.equal(split.val, folds[(k + 1) % 4].test)  # validation is fold k + 1
+        assert sorted(split.train.tolist()) == sorted(set(range(12)) - set(split.val.tolist()) - set(split.test.tolist()))
+    assert not torch.equal(folds[0].test, UnseenObjects(folds=4, fold=0, seed=3)(f).test)
+
+
+def test_an_empty_part_is_an_error(real_data, data_mirror):
+    names = reference.split(data_mirror)["train"][:2] + reference.split(data_mirror)["test"][:1]
+    f = NodeFeatures(torch.zeros(3, 2), torch.arange(3), [None] * 3, torch.zeros(3, 2), torch.zeros(3, 2),
+                     names, ["a", "b", "c"], "test")
+    with pytest.raises(ValueError, match=r"protocol=unseen: no \['val'\] nodes among the 3 objects"):
+        UnseenObjects()(f)
 
 
 def test_seen_split_is_15_5_10_per_object_and_seeded():
@@ -52,11 +82,34 @@ def test_seen_split_is_15_5_10_per_object_and_seeded():
 
 
 def test_seen_needs_image_nodes():
-    with pytest.raises(ValueError, match="features=images"):
-        SeenImages()(features(5, 1))
+    for per_object in (1, 2):
+        with pytest.raises(ValueError, match="features=images"):
+            SeenImages()(features(5, per_object))
+
+
+@pytest.mark.parametrize("n, sizes", [(3, (1, 1, 1)), (4, (2, 1, 1)), (6, (3, 1, 2)), (10, (5, 2, 3)), (30, (15, 5, 10))])
+def test_seen_cut_keeps_an_image_in_every_part(n, sizes):
+    split = SeenImages()(features(2, n))
+    f = features(2, n)
+    for part, size in zip((split.train, split.val, split.test), sizes):
+        assert torch.bincount(f.node_object[part], minlength=2).tolist() == [size, size]
+    assert sorted(torch.cat([split.train, split.val, split.test]).tolist()) == list(range(2 * n))
+
+
+def test_seen_cut_of_objects_with_fewer_images():
+    cut = SeenImages()._cut
+    assert [len(p) for p in cut(torch.arange(2))] == [1, 0, 1]  # two images: train and test
+    assert [len(p) for p in cut(torch.arange(1))] == [1, 0, 0]
 
 
 def test_released_split_is_followed():
     f = features(2, 3, splits=["train", "val", "test"] * 2)
     split = SeenImages(use_released_split=True)(f)
     assert split.train.tolist() == [0, 3] and split.test.tolist() == [2, 5]
+
+
+def test_the_defaults_are_fold_0_seed_0_and_the_papers_ratio():
+    f = features(10, 30)
+    assert torch.equal(UnseenObjects(folds=5)(f).test, UnseenObjects(folds=5, fold=0, seed=0)(f).test)
+    default, explicit = SeenImages()(f), SeenImages(ratio=(15, 5, 10), seed=0, use_released_split=False)(f)
+    assert all(torch.equal(getattr(default, p), getattr(explicit, p)) for p in ("train", "val", "test"))
