@@ -13,6 +13,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
+from cg.train.precision import PRECISIONS
 
 
 def _positive(name: str, value: float) -> None:
@@ -62,10 +63,13 @@ class TrainSchema:
     progress: bool = True
     tsne: bool = True
     deterministic: bool = True
+    precision: str = "fp32"
 
     def __post_init__(self) -> None:
         for name in ("epochs", "lr", "eval_every", "patience"):
             _positive(f"train.{name}", getattr(self, name))
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"train.precision={self.precision!r}: expected one of {tuple(PRECISIONS)}")
 
 
 @dataclass

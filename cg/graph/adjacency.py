@@ -16,6 +16,7 @@ call (60-150 ms); the layer therefore takes the CSR of the transpose
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor
@@ -57,6 +58,19 @@ def gcn_normalized_adjacency(
     Raises:
         ValueError: malformed shapes, indices out of range, non-float, non-finite or negative weights.
     """
+    return gcn_normalized_parts(edge_index, edge_weight, num_nodes, add_self_loops)[0]
+
+
+def gcn_normalized_parts(edge_index: Tensor, edge_weight: Tensor | None, num_nodes: int, add_self_loops: bool = False,
+                         blocks: Sequence[tuple[Tensor, Tensor]] = ()) -> tuple[Tensor, list[Tensor]]:
+    """:func:`gcn_normalized_adjacency` of a graph whose edges are the edge list plus dense blocks, in parts.
+
+    ``blocks``: ``(members (m,), weight (m, m))`` pairs, ``weight`` symmetric, finite and non-negative,
+    ``weight[a, b]`` the weight of the edges between ``members[a]`` and ``members[b]`` (both directions).
+    Returns the ``(N, N)`` CSR of the edge list's entries and each block's entries ``(m, m)``, normalised
+    by the degrees of the whole graph; their sum is the whole graph's adjacency (exactly symmetric for a
+    symmetric edge list). Without blocks the CSR is :func:`gcn_normalized_adjacency`'s, bit for bit.
+    """
     _validate(edge_index, edge_weight, num_nodes)
     edge_index = edge_index.long()
     if edge_weight is None:
@@ -66,6 +80,8 @@ def gcn_normalized_adjacency(
     source, target = edge_index
     degree = torch.zeros(num_nodes, dtype=edge_weight.dtype, device=edge_weight.device)
     degree.index_add_(0, target, edge_weight)
+    for members, weight in blocks:
+        degree.index_add_(0, members, weight.sum(1))
     inv_sqrt = degree.pow(-0.5)
     inv_sqrt.masked_fill_(torch.isinf(inv_sqrt), 0.0)
     # the two degree factors first: their product is the same both ways, so a symmetric edge list
@@ -76,7 +92,8 @@ def gcn_normalized_adjacency(
     coo = torch.sparse_coo_tensor(
         torch.stack([target, source]), norm, (num_nodes, num_nodes), check_invariants=False
     )
-    return int32_csr(coo.coalesce())
+    scaled = [weight * (inv_sqrt[members][:, None] * inv_sqrt[members][None, :]) for members, weight in blocks]
+    return int32_csr(coo.coalesce()), scaled
 
 
 def csr_transpose(adj: Tensor) -> Tensor:

@@ -9,12 +9,19 @@ per edge), so the blocks are dense but not low rank; the split is exact, not an 
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+import dataclasses
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
 from cg.graph.adjacency import csr_transpose, int32_csr
+
+MIN_BLOCK = 64  # nodes: a smaller group's block costs more in product calls than it saves
+# the products choose their dtypes (see BlockAdjacency.to): CPU autocast would cast the sparse rest to
+# bfloat16 too, which torch cannot multiply on CPU
+_own_dtypes = torch.autocast("cpu", enabled=False)
 
 
 @dataclass(frozen=True)
@@ -42,19 +49,34 @@ class BlockAdjacency:
     def shape(self) -> tuple[int, int]:
         return self.rest.shape
 
+    @property
+    def dtype(self) -> torch.dtype:
+        """The dtype the dense blocks multiply in (the rest's when there are none)."""
+        return self.blocks[0].dtype if self.blocks else self.rest.dtype
+
+    def to(self, dtype: torch.dtype) -> BlockAdjacency:
+        """The same operator with its dense blocks stored in ``dtype``: their products then take ``h`` in it
+        (bfloat16: the CPU's matrix units, float32 accumulation) and add into the rest's product, which
+        stays in the rest's dtype (torch has no bfloat16 sparse product on CPU), as does the result."""
+        blocks = tuple(b.to(dtype) for b in self.blocks)
+        blocks_t = tuple(low if t is b else t.to(dtype) for b, t, low in zip(self.blocks, self.blocks_t, blocks))
+        return dataclasses.replace(self, blocks=blocks, blocks_t=blocks_t)
+
     @classmethod
     def from_csr(cls, adj: Tensor, groups: Tensor | None = None, min_density: float = 0.25,
-                 min_size: int = 64) -> BlockAdjacency:
+                 min_size: int = MIN_BLOCK, cliques: Mapping[int, Tensor] | None = None) -> BlockAdjacency:
         """Split the ``(N, N)`` CSR ``adj`` by ``groups (N,)`` (a group id per node, ``-1`` for none;
-        ``None``: no groups).
+        ``None``: no groups), plus ``cliques``: group id -> ``(m, m)`` entries of that group's ``m`` nodes
+        (ascending node ids) that are not in ``adj`` (the graph is ``adj`` plus them).
 
         A group's block is kept dense when it has at least ``min_size`` nodes (below that, a product per
         block costs more in calls than it saves) and at least ``min_density`` of its entries are non-zero
-        (a sparse block, e.g. with ``edges=no_same_room``, would only waste a dense product); its entries
-        go to the rest otherwise. Entries that are exactly zero are dropped from the rest. Without any
-        dense block this is the CSR with its transpose kept, and a product is one sparse product.
+        (a sparse block, e.g. with ``edges=no_same_room``, would only waste a dense product), or when
+        ``cliques`` has it; its entries go to the rest otherwise. Entries that are exactly zero are
+        dropped from the rest. Without any dense block this is the CSR with its transpose kept, and a
+        product is one sparse product.
         """
-        n = adj.shape[0]
+        n, cliques = adj.shape[0], cliques or {}
         groups = torch.full((n,), -1) if groups is None else groups
         if groups.shape != (n,):
             raise ValueError(f"groups must have shape ({n},), got {tuple(groups.shape)}")
@@ -63,7 +85,8 @@ class BlockAdjacency:
         same = (groups[row] == groups[col]) & (groups[row] >= 0)
         ids, sizes = torch.unique(groups[groups >= 0], return_counts=True)
         inner = torch.bincount(groups[row[same]], minlength=int(groups.max()) + 1 if n else 0)
-        dense = sorted(int(g) for g, s in zip(ids, sizes) if s >= min_size and inner[g] >= min_density * int(s) ** 2)
+        dense = sorted(g for g, s in zip(ids.tolist(), sizes.tolist())
+                       if g in cliques or s >= min_size and inner[g] >= min_density * s ** 2)
         key = torch.where(torch.isin(groups, torch.tensor(dense, dtype=groups.dtype)), groups, -1)
         order, position = _contiguous_order(key, dense)
         in_block = same & (key[row] >= 0)
@@ -72,8 +95,8 @@ class BlockAdjacency:
             members = position[key == g]
             start, size = int(members.min()), len(members)
             pick = in_block & (key[row] == g)
-            block = value.new_zeros(size, size)
-            block[position[row[pick]] - start, position[col[pick]] - start] = value[pick]
+            block = value.new_zeros(size, size) if g not in cliques else _checked(cliques[g], size, g).clone()
+            block[position[row[pick]] - start, position[col[pick]] - start] += value[pick]
             starts.append(start)
             blocks.append(block)
         keep = ~in_block & (value != 0)  # e.g. clamped type-5 edges: nothing to multiply
@@ -87,9 +110,11 @@ class BlockAdjacency:
     def __matmul__(self, h: Tensor) -> Tensor:
         return _BlockMatmul.apply(self, h)
 
+    @_own_dtypes
     def product(self, h: Tensor, transpose: bool = False) -> Tensor:
-        """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``."""
-        out = (self.rest_t if transpose else self.rest) @ h  # a fresh dense tensor: the blocks add into it
+        """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``, in the rest's dtype."""
+        out = (self.rest_t if transpose else self.rest) @ h.to(self.rest.dtype)  # fresh: the blocks add into it
+        h = h.to(self.dtype)
         sorted_h = h if self.order is None else h[self.order]
         blocks = self.blocks_t if transpose else self.blocks
         return self._add_blocks(out, ((s, b, sorted_h[s:s + len(b)]) for s, b in zip(self.starts, blocks)))
@@ -98,11 +123,13 @@ class BlockAdjacency:
         """``out (N, C)`` plus, for each ``(start, lhs, rhs)`` of ``products``, ``lhs @ rhs`` added into the
         rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order.
 
-        Each product accumulates in place (``addmm_``): no per-block buffers, concatenation or sum."""
-        acc = out if self.order is None else torch.zeros_like(out)
+        Each product accumulates in place (``addmm_``): no per-block buffers, concatenation or sum; into
+        ``out`` itself when the blocks are in its order and dtype."""
+        direct = self.order is None and out.dtype == self.dtype
+        acc = out if direct else out.new_zeros(out.shape, dtype=self.dtype)
         for start, lhs, rhs in products:
             acc[start:start + len(lhs)].addmm_(lhs, rhs)
-        return out if self.order is None else acc[self.inverse] + out
+        return out if direct else (acc if self.order is None else acc[self.inverse]) + out
 
     def matmul_rows(self, h: Tensor, rows: Tensor) -> Tensor:
         """``(A @ h)[rows]`` with a gradient for ``h``, at the cost of those rows only: ``h (N, C)``,
@@ -141,13 +168,18 @@ class _RowPlan:
         return cls(rows, unsort, spans, block_rows)
 
 
+@_own_dtypes
 def _rows_product(adj: BlockAdjacency, plan: _RowPlan, h: Tensor) -> Tensor:
-    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``."""
-    out = (adj.rest @ h)[plan.ids]  # the rest is a few thousand entries: its full product costs less than picking
+    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``, in the rest's dtype."""
+    # the rest is a few thousand entries per thousand nodes: its full product costs less than picking rows
+    out = (adj.rest @ h.to(adj.rest.dtype))[plan.ids]
+    acc = out if out.dtype == adj.dtype else out.new_zeros(out.shape, dtype=adj.dtype)
+    h = h.to(adj.dtype)
     sorted_h = h if adj.order is None else h[adj.order]
     for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts):
         if b > a:
-            out[a:b].addmm_(picked, sorted_h[start:start + picked.shape[1]])
+            acc[a:b].addmm_(picked, sorted_h[start:start + picked.shape[1]])
+    out = out if acc is out else acc + out
     return out if plan.unsort is None else out[plan.unsort]
 
 
@@ -155,7 +187,8 @@ def _rows_product_t(adj: BlockAdjacency, plan: _RowPlan, grad: Tensor) -> Tensor
     """``A[plan's rows]^T @ grad``: ``(S, C) -> (N, C)``, the gradient of :func:`_rows_product`."""
     grad = grad if plan.unsort is None else torch.empty_like(grad).index_copy_(0, plan.unsort, grad)
     spread = grad.new_zeros(adj.shape[0], grad.shape[1]).index_put_((plan.ids,), grad, accumulate=True)
-    products = ((start, picked.T, grad[a:b]) for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts)
+    low = grad.to(adj.dtype)
+    products = ((start, picked.T, low[a:b]) for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts)
                 if b > a)
     return adj._add_blocks(adj.rest_t @ spread, products)
 
@@ -180,6 +213,12 @@ class _BlockMatmul(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad: Tensor) -> tuple[None, Tensor]:  # type: ignore[override]
         return None, ctx.adj.product(grad, transpose=True)
+
+
+def _checked(block: Tensor, size: int, group: int) -> Tensor:
+    if block.shape != (size, size):
+        raise ValueError(f"clique of group {group} has shape {tuple(block.shape)}, but the group has {size} nodes")
+    return block
 
 
 def _contiguous_order(key: Tensor, dense: list[int]) -> tuple[Tensor | None, Tensor]:

@@ -1,6 +1,7 @@
 """The knowledge graph as a PyG ``Data``: object nodes, then room nodes, edges from ``conf/edges``."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,9 +10,11 @@ from omegaconf import DictConfig, OmegaConf
 from torch_geometric.data import Data
 
 from cg import data
-from cg.graph.adjacency import gcn_normalized_adjacency
-from cg.graph.blocks import BlockAdjacency
-from cg.graph.edges import EdgeSpec, EdgeTable, build_edges, resolve_negative_weights, self_edges_only, validate_weights
+from cg.graph.adjacency import gcn_normalized_parts
+from cg.graph.blocks import MIN_BLOCK, BlockAdjacency
+from cg.graph.cliques import Clique
+from cg.graph.edges import (EdgeSpec, EdgeTable, build_edges_and_cliques, resolve_negative_weights, self_edges_only,
+                            validate_weights)
 from cg.graph.soft_scores import soft_scores
 
 
@@ -30,20 +33,24 @@ def annotation_scores(objects: list[str], min_agreement: float | None) -> tuple[
     return pos[rows], neg[rows]
 
 
-def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, groups: torch.Tensor | None = None) -> Data:
+def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, groups: torch.Tensor | None = None,
+            cliques: Sequence[Clique] = ()) -> Data:
     """A ``Data`` with the edge list and, computed once here, the GCN-normalised adjacency ``adj``,
     ``adj_x = adj @ x`` (a GCN's first propagation of the constant features) and ``adj_x_t``, its
     transpose laid out row-major (the first layer's weight gradient multiplies by it every step).
 
     ``adj`` is a :class:`BlockAdjacency`; ``groups (n,)``, a clique id per node (``-1``: none), makes the
-    cliques dense blocks of it."""
+    cliques dense blocks of it. ``cliques``: edges outside ``table``, each the whole of one group's
+    same-room edges; with any, the edge list is incomplete and ``Data`` has none (no ``edge_index``,
+    ``edge_weight``, ``edge_type``)."""
     validate_weights(table)
     edge_index = torch.stack([table.src, table.dst])
-    adj = gcn_normalized_adjacency(edge_index, table.weight, x.shape[0], add_self_loops=add_self_loops)
-    adj = BlockAdjacency.from_csr(adj, groups)
+    adj, dense = gcn_normalized_parts(edge_index, table.weight, x.shape[0], add_self_loops,
+                                      [(c.members, c.weight) for c in cliques])
+    adj = BlockAdjacency.from_csr(adj, groups, cliques={int(groups[c.members[0]]): d for c, d in zip(cliques, dense)})
     adj_x = adj @ x
-    return Data(x=x, edge_index=edge_index, edge_weight=table.weight, edge_type=table.etype, adj=adj, adj_x=adj_x,
-                adj_x_t=adj_x.t().contiguous())
+    edges = {} if cliques else {"edge_index": edge_index, "edge_weight": table.weight, "edge_type": table.etype}
+    return Data(x=x, **edges, adj=adj, adj_x=adj_x, adj_x_t=adj_x.t().contiguous())
 
 
 def clique_order(node_room: torch.Tensor) -> torch.Tensor:
@@ -75,17 +82,26 @@ class KnowledgeGraph:
 
 def build_graph(
     x_objects: torch.Tensor, node_object: torch.Tensor, object_room: torch.Tensor, x_rooms: torch.Tensor,
-    pos: np.ndarray, neg: np.ndarray, cfg: DictConfig, generator: torch.Generator,
+    pos: np.ndarray, neg: np.ndarray, cfg: DictConfig, generator: torch.Generator, edge_list: bool = True,
 ) -> KnowledgeGraph:
-    """Build the graph of ``x_objects (n, d)`` and ``x_rooms (R, d)`` with the edge options ``cfg`` (conf/edges)."""
+    """Build the graph of ``x_objects (n, d)`` and ``x_rooms (R, d)`` with the edge options ``cfg`` (conf/edges).
+
+    ``edge_list=False``: the same-room edges of rooms with at least ``MIN_BLOCK`` nodes go straight into
+    the adjacency's dense blocks, never into an edge list (``Data`` then has none, see :func:`to_data`):
+    what a network that reads only ``adj`` needs, and the only way a graph with ~10^8 same-room edges fits.
+    """
     n, n_rooms = len(node_object), len(x_rooms)
-    table = build_edges(node_object, object_room, n_rooms, torch.as_tensor(pos), torch.as_tensor(neg), edge_spec(cfg), generator)
+    table, cliques = build_edges_and_cliques(node_object, object_room, n_rooms, torch.as_tensor(pos),
+                                             torch.as_tensor(neg), edge_spec(cfg), generator,
+                                             None if edge_list else MIN_BLOCK)
     table = resolve_negative_weights(table, cfg.negative_weights)
-    cliques = torch.cat([object_room[node_object], torch.full((n_rooms,), -1)])  # same-room edges
-    graph = to_data(torch.cat([x_objects, x_rooms]).float(), table, cfg.add_self_loops, cliques)
+    groups = torch.cat([object_room[node_object], torch.full((n_rooms,), -1)])  # same-room cliques
+    graph = to_data(torch.cat([x_objects, x_rooms]).float(), table, cfg.add_self_loops, groups, cliques)
     to_room = (table.etype == 4) & (table.src < n)
     pos_weight = torch.zeros(n)
     pos_weight[table.src[to_room]] = table.weight[to_room]
     counts = {f"edges_{name}": c for name, c in table.counts().items()}
-    counts.update(nodes_objects=n, nodes_rooms=n_rooms, edges_total=len(table.src))
+    in_cliques = 2 * sum(c.pairs for c in cliques)  # each pair is an edge both ways
+    counts["edges_same_room"] += in_cliques
+    counts.update(nodes_objects=n, nodes_rooms=n_rooms, edges_total=len(table.src) + in_cliques)
     return KnowledgeGraph(graph, node_object, object_room[node_object], torch.arange(n, n + n_rooms), pos_weight, counts)

@@ -18,10 +18,13 @@ GCN normalisation cannot take negative weights: pass the table through
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import torch
 from torch import Tensor
+
+from cg.graph.cliques import Clique, same_room_pairs
 
 ETYPE_NAMES = ("self", "same_object", "same_room", "correct_room", "wrong_room")
 SAME_ROOM_MODES = ("uniform_random", "constant")
@@ -155,15 +158,17 @@ def _pairs_within(groups: Tensor) -> tuple[Tensor, Tensor]:
     return (torch.cat(firsts), torch.cat(seconds)) if firsts else (empty, empty)
 
 
-def _same_room(node_room: Tensor, node_object: Tensor, opts: SameRoomEdges, generator: torch.Generator) -> EdgeTable:
-    i, j = _pairs_within(node_room)
-    differ = node_object[i] != node_object[j]
-    i, j = i[differ], j[differ]
-    if opts.mode == "uniform_random":
-        weight = opts.low + (opts.high - opts.low) * torch.rand(len(i), generator=generator)
-    else:
-        weight = torch.full((len(i),), opts.value)
-    return _table(i, j, weight, 3, both_ways=True)
+def _same_room(node_room: Tensor, node_object: Tensor, opts: SameRoomEdges, generator: torch.Generator,
+               min_clique: int | None) -> tuple[EdgeTable, list[Clique]]:
+    """Type 3 as a table, except rooms of ``min_clique`` or more nodes, which come as cliques."""
+
+    def draw(count: int) -> Tensor:
+        if opts.mode == "uniform_random":
+            return opts.low + (opts.high - opts.low) * torch.rand(count, generator=generator)
+        return torch.full((count,), opts.value)
+
+    i, j, weight, cliques = same_room_pairs(node_room, node_object, draw, min_clique)
+    return _table(i, j, weight, 3, both_ways=True), cliques
 
 
 def _room_edges(
@@ -220,6 +225,17 @@ def build_edges(
     Returns: an :class:`EdgeTable` ordered by type (1..5). Zero-weight edges
     (a soft score of 0) are kept so the structure does not depend on scores.
     """
+    return build_edges_and_cliques(node_object, object_room, n_rooms, pos_score, neg_score, spec, generator)[0]
+
+
+def build_edges_and_cliques(
+    node_object: Tensor, object_room: Tensor, n_rooms: int, pos_score: Tensor, neg_score: Tensor, spec: EdgeSpec,
+    generator: torch.Generator, min_clique: int | None = None,
+) -> tuple[EdgeTable, list[Clique]]:
+    """:func:`build_edges`, except that the type-3 edges of each room with ``min_clique`` or more nodes come
+    as a dense :class:`Clique` instead of in the table (at 150 images per object they are ~240 M edges).
+    Cliques are only made for weights that need no :func:`resolve_negative_weights` (finite, >= 0);
+    ``min_clique=None``: none."""
     node_object = torch.as_tensor(node_object, dtype=torch.long)
     object_room = torch.as_tensor(object_room, dtype=torch.long)
     pos = torch.as_tensor(pos_score, dtype=torch.float32)
@@ -227,16 +243,20 @@ def build_edges(
     _check_inputs(node_object, object_room, n_rooms, pos, neg)
     n = len(node_object)
     node_room = object_room[node_object]
-    tables = []
+    tables, cliques = [], []
     if spec.self_edges.enabled:
         tables.append(self_edges_only(n + n_rooms, spec.self_edges.weight))
     if spec.same_object.enabled:
         i, j = _pairs_within(node_object)
         tables.append(_table(i, j, torch.full((len(i),), spec.same_object.weight), 2, both_ways=True))
     if spec.same_room.enabled:
-        tables.append(_same_room(node_room, node_object, spec.same_room, generator))
+        opts = spec.same_room
+        bounds = (opts.low, opts.high) if opts.mode == "uniform_random" else (opts.value,)
+        safe = all(math.isfinite(b) and b >= 0 for b in bounds)
+        table, cliques = _same_room(node_room, node_object, opts, generator, min_clique if safe else None)
+        tables.append(table)
     tables.extend(_room_edges(node_object, node_room, n_rooms, pos, neg, spec))
-    return EdgeTable.cat(tables) if tables else self_edges_only(0)
+    return (EdgeTable.cat(tables) if tables else self_edges_only(0)), cliques
 
 
 def _per_type(mask: Tensor, etype: Tensor) -> dict[str, int]:

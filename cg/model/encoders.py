@@ -3,6 +3,8 @@
 Every encoder takes the same PyG ``Data`` (``x``, ``edge_index``, ``edge_weight``, and ``adj``,
 the GCN-normalised sparse adjacency computed once per graph), so swapping ``model=`` changes nothing
 else. ``MLPEncoder`` ignores the edges: it is the ablation that asks whether the graph matters.
+``needs_edge_list``: whether the encoder reads ``edge_index``; those that read only ``adj`` say no, and
+their graphs keep large same-room cliques out of any edge list (``cg.graph.build.build_graph``).
 """
 from __future__ import annotations
 
@@ -26,6 +28,8 @@ class _Stack(nn.Module):
     head starts at zero: the untrained network is the identity, i.e. exactly the zero-shot embedding,
     and training can only move away from it where validation rewards that.
     """
+
+    needs_edge_list = False
 
     def __init__(self, in_dim: int, hidden: list[int], out_dim: int, dropout: float, negative_slope: float,
                  residual: bool = False):
@@ -83,6 +87,8 @@ class GCNEncoder(_Stack):
 class GATEncoder(_Stack):
     """Graph attention (edge weights enter as a 1-d edge feature)."""
 
+    needs_edge_list = True
+
     def __init__(self, *args, heads: int = 1, **kwargs):
         self.heads = heads
         super().__init__(*args, **kwargs)
@@ -96,6 +102,8 @@ class GATEncoder(_Stack):
 
 class SAGEEncoder(_Stack):
     """GraphSAGE with mean aggregation (unweighted: SAGEConv takes no edge weights)."""
+
+    needs_edge_list = True
 
     def layer(self, in_dim, out_dim):
         return SAGEConv(in_dim, out_dim)
@@ -123,6 +131,8 @@ class PropagationEncoder(nn.Module):
     validation prefers. One parameter: it cannot overfit 110 training objects. ``in_dim`` is accepted
     for a uniform config and not used.
     """
+
+    needs_edge_list = False
 
     def __init__(self, in_dim: int, hops: int = 1, init_mix: float = 0.0):
         super().__init__()

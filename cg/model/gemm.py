@@ -16,10 +16,17 @@ import torch.nn.functional as F
 from torch import Tensor
 
 
-def onednn_available(x: Tensor) -> bool:
-    """Whether oneDNN can run ``x``'s product: a CPU float32 tensor and a torch built with it."""
-    return (x.device.type == "cpu" and x.dtype == torch.float32 and torch.backends.mkldnn.is_available()
-            and hasattr(torch.ops.mkldnn, "_linear_pointwise"))
+def onednn_available(x: Tensor, dtype: torch.dtype | None = None) -> bool:
+    """Whether oneDNN can run ``x``'s product in ``dtype`` (default ``x``'s): on CPU, in float32 or
+    bfloat16, with a torch built with it."""
+    return (x.device.type == "cpu" and (dtype or x.dtype) in (torch.float32, torch.bfloat16)
+            and torch.backends.mkldnn.is_available() and hasattr(torch.ops.mkldnn, "_linear_pointwise"))
+
+
+def compute_dtype(x: Tensor) -> torch.dtype:
+    """The dtype ``x``'s products run in: autocast's where autocast is on for ``x``'s device, else ``x``'s own."""
+    device = x.device.type
+    return torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else x.dtype
 
 
 def _onednn(x: Tensor, weight: Tensor, bias: Tensor | None, negative_slope: float | None = None) -> Tensor:
@@ -57,13 +64,16 @@ def linear(x: Tensor, weight: Tensor, bias: Tensor | None = None, x_t: Tensor | 
     """``F.linear``: ``x (N, in)``, ``weight (out, in)``, ``bias (out,)`` -> ``(N, out)``; with
     ``negative_slope > 0``, ``F.leaky_relu`` of it, computed in the GEMM's epilogue (no second pass).
 
-    On oneDNN for 2-d CPU float32 input (see :func:`onednn_available`), on ``F.linear`` otherwise.
-    ``x_t``: ``x.T`` contiguous, for a constant ``x`` used every step (the caller keeps it); with it
-    the weight gradient runs on oneDNN too.
+    On oneDNN for 2-d CPU input computed in float32 or bfloat16 (:func:`compute_dtype`; the operands
+    are cast to it), on ``F.linear`` otherwise. ``x_t``: ``x.T`` contiguous, for a constant ``x`` used
+    every step (the caller keeps it, in the compute dtype); with it the weight gradient runs on oneDNN too.
     """
     if negative_slope is not None and not negative_slope > 0:
         raise ValueError(f"negative_slope must be > 0 (the gradient reads signs from the output), got {negative_slope}")
-    if x.dim() == 2 and onednn_available(x):
-        return _OneDnnLinear.apply(x.contiguous(), weight, bias, x_t, negative_slope)
+    dtype = compute_dtype(x)
+    if x.dim() == 2 and onednn_available(x, dtype):
+        bias = None if bias is None else bias.to(dtype)
+        x_t = x_t if x_t is not None and x_t.dtype == dtype else None  # casting it per call would cost more than it saves
+        return _OneDnnLinear.apply(x.to(dtype).contiguous(), weight.to(dtype), bias, x_t, negative_slope)
     out = F.linear(x, weight, bias)
     return out if negative_slope is None else F.leaky_relu(out, negative_slope)

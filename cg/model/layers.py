@@ -21,7 +21,8 @@ class _CsrMatmul(torch.autograd.Function):
     @staticmethod
     def forward(ctx, adj: Tensor, adj_t: Tensor | None, h: Tensor) -> Tensor:  # type: ignore[override]
         ctx.adj, ctx.adj_t = adj, adj_t
-        return adj @ h
+        with torch.autocast(h.device.type, enabled=False):  # no bfloat16 sparse product on CPU: adj's dtype decides
+            return adj @ h.to(adj.dtype)
 
     @staticmethod
     def backward(ctx, grad: Tensor) -> tuple[None, None, Tensor]:  # type: ignore[override]
@@ -103,8 +104,9 @@ class Dropout(torch.nn.Dropout):
     four elements. At paper scale ``bernoulli_`` took a fifth of a GCN epoch and ``rand`` a tenth.
 
     ``p`` is used rounded to a multiple of ``2**-16`` (0.4 becomes 0.399994), and the scale is the
-    exact ``1 / (1 - p_rounded)``, so the expectation of every element is unchanged.
-    Shapes: any, unchanged.
+    exact ``1 / (1 - p_rounded)``, so the expectation of every element is unchanged (for 16-bit input
+    the product is taken in float32 and rounded to the nearest value after it, not the scale before).
+    Shapes and dtype: any, unchanged.
     """
 
     def forward(self, x: Tensor) -> Tensor:
@@ -112,17 +114,18 @@ class Dropout(torch.nn.Dropout):
             return x
         if self.p == 1:
             return torch.zeros_like(x)
-        return x * keep_mask(x, self.p)
+        return (x * keep_mask(x, self.p)).to(x.dtype)
 
 
 def keep_mask(x: Tensor, p: float) -> Tensor:
-    """Inverted-dropout multiplier like ``x``: ``1 / (1 - q)`` with probability ``1 - q``, else 0, where
-    ``q = round(p * 2**16) / 2**16``; its randomness comes from torch's default generator (:func:`random_words`)."""
+    """Inverted-dropout multiplier of ``x``'s shape: ``1 / (1 - q)`` with probability ``1 - q``, else 0, where
+    ``q = round(p * 2**16) / 2**16``; its randomness comes from torch's default generator (:func:`random_words`).
+    In ``x``'s dtype, or float32 for 16-bit ``x``: bfloat16 would round the scale 1.6667 of p = 0.4 to 1.6641."""
     n, levels = x.numel(), 1 << 16
     dropped = round(p * levels)
     # uniform 64-bit words are uniform in every bit, so each int16 view is uniform in [-2**15, 2**15)
     bits = random_words((n + 3) // 4, x.device).view(torch.int16)[:n].view(x.shape).to(torch.float32)
-    return bits.ge_(dropped - levels // 2).mul_(levels / (levels - dropped)).to(x.dtype)
+    return bits.ge_(dropped - levels // 2).mul_(levels / (levels - dropped)).to(torch.promote_types(x.dtype, torch.float32))
 
 
 def random_words(count: int, device: torch.device) -> Tensor:

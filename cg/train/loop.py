@@ -12,6 +12,7 @@ from tqdm.auto import tqdm
 
 from cg.graph.build import KnowledgeGraph
 from cg.sampling import Sampler
+from cg.train.precision import autocast, lowered
 
 
 @dataclass
@@ -43,17 +44,20 @@ def adam(model: torch.nn.Module, cfg) -> torch.optim.Adam:
     return torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
 
 
-def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, generator) -> float:
-    """One optimisation step; returns the loss."""
+def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, generator,
+               precision: str = "fp32") -> float:
+    """One optimisation step, the forward's products in ``precision`` (``cg.train.precision``; the graph
+    :func:`~cg.train.precision.lowered` to it), the loss in float32; returns the loss."""
     model.train()
     optimizer.zero_grad()
-    if sampler.needs_embeddings:
-        z = model(graph.data)
-        batch = sampler.sample(generator, z.detach())
-    else:  # the loss reads only the sampled nodes: the network's row-wise tail computes just those
-        nodes, batch = sampler.sample(generator).compact()
-        z = model(graph.data, rows=nodes)
-    loss = loss_fn(*batch.gather(z), batch.pos_weight)
+    with autocast(precision, graph.data.x.device):
+        if sampler.needs_embeddings:
+            z = model(graph.data)
+            batch = sampler.sample(generator, z.detach())
+        else:  # the loss reads only the sampled nodes: the network's row-wise tail computes just those
+            nodes, batch = sampler.sample(generator).compact()
+            z = model(graph.data, rows=nodes)
+    loss = loss_fn(*batch.gather(z.float()), batch.pos_weight)
     if not torch.isfinite(loss):
         raise FloatingPointError(f"training loss became {loss.item()}; try a larger loss.temperature or a lower train.lr")
     loss.backward()
@@ -63,17 +67,19 @@ def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable
 
 def fit(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable, optimizer, cfg,
         validate: Callable[[torch.nn.Module], float], log: Callable[[dict, int], None], generator) -> FitResult:
-    """Train for ``cfg.epochs`` (stopping after ``cfg.patience`` evaluations without a better val mAP).
+    """Train for ``cfg.epochs`` (stopping after ``cfg.patience`` evaluations without a better val mAP), each
+    step in ``cfg.precision``.
 
     The model ends with the weights of its best validation epoch.
     """
+    train_graph = lowered(graph, cfg.precision)
     # the untrained network is a candidate too: a model that never beats its start on val keeps it
     result = FitResult(0, validate(model), 0)
     log({"val_mAP": result.best_val}, 0)
     best_state, stale = copy.deepcopy(model.state_dict()), 0
     progress = tqdm(range(1, cfg.epochs + 1), desc="train", leave=False, disable=not cfg.progress)
     for epoch in progress:
-        values = {"train_loss": train_step(model, graph, sampler, loss_fn, optimizer, generator)}
+        values = {"train_loss": train_step(model, train_graph, sampler, loss_fn, optimizer, generator, cfg.precision)}
         if epoch % cfg.eval_every == 0 or epoch == cfg.epochs:
             values["val_mAP"] = validate(model)
             progress.set_postfix(loss=f"{values['train_loss']:.3f}", val_mAP=f"{values['val_mAP']:.3f}")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig
 
 from cg import data
@@ -69,8 +69,10 @@ def run_zero_shot(cfg: DictConfig, tracker) -> Evaluation:
 def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator) -> KnowledgeGraph:
     pos, neg = annotation_scores(s.features.objects, cfg.edges.min_agreement)
     train = s.split.train[clique_order(s.object_room[s.features.node_object[s.split.train]])]
+    # a network that does not say it reads only the adjacency gets the whole edge list
+    edge_list = getattr(get_class(cfg.model.net._target_), "needs_edge_list", True)
     return build_graph(s.features.x[train], s.features.node_object[train], s.object_room, s.features.rooms,
-                       pos, neg, cfg.edges, generator)
+                       pos, neg, cfg.edges, generator, edge_list)
 
 
 def annotation_agreement(objects: list[str], object_room: torch.Tensor) -> dict[str, float]:

@@ -169,14 +169,27 @@ def test_keep_mask_rate_and_independence(p: float) -> None:
     assert both == pytest.approx((1 - p) ** 2, abs=0.005)
 
 
-def test_keep_mask_takes_the_input_dtype_and_the_global_seed() -> None:
-    x = torch.empty(64, 33, dtype=torch.float16)
+@pytest.mark.parametrize(("dtype", "mask_dtype"), [(torch.float16, torch.float32), (torch.bfloat16, torch.float32),
+                                                  (torch.float32, torch.float32), (torch.float64, torch.float64)])
+def test_keep_mask_is_at_least_float32_and_follows_the_global_seed(dtype, mask_dtype) -> None:
+    x = torch.empty(64, 33, dtype=dtype)
     torch.manual_seed(3)
     first = keep_mask(x, 0.5)
     torch.manual_seed(3)
-    assert first.dtype == torch.float16 and torch.equal(first, keep_mask(x, 0.5))
+    assert first.dtype == mask_dtype and torch.equal(first, keep_mask(x, 0.5))
     assert set(first.unique().tolist()) == {0.0, 2.0}
     assert not torch.equal(first, keep_mask(x, 0.5))  # the generator moved on: the next mask is a new draw
+
+
+def test_bfloat16_dropout_rounds_the_product_not_the_scale() -> None:
+    torch.manual_seed(0)
+    x = torch.randn(400, 500).bfloat16()
+    y = Dropout(0.4)(x)
+    scale = 65536 / (65536 - round(0.4 * 65536))  # 1.66665; in bfloat16 it would be 1.6641, 0.16 % low
+    kept = y != 0
+    assert y.dtype == torch.bfloat16
+    assert float(kept.float().mean()) == pytest.approx(0.6, abs=0.005)
+    assert torch.equal(y[kept], (x.float() * scale).bfloat16()[kept])
 
 
 def test_random_words_are_uniform_in_every_bit_and_follow_the_global_seed() -> None:

@@ -1,5 +1,6 @@
 """A full tiny training run on a separable toy graph: the harness must learn it."""
 import numpy as np
+import pytest
 import torch
 
 from cg.evaluate.metrics import summarize
@@ -23,7 +24,8 @@ def toy(seed=0, n_rooms=4, per_room=12, dim=16):
     return x, object_room, rooms
 
 
-def test_gcn_learns_a_separable_toy_graph(tmp_path):
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_gcn_learns_a_separable_toy_graph(precision, tmp_path):
     torch.manual_seed(0)
     x, object_room, rooms = toy()
     n = len(object_room)
@@ -46,7 +48,8 @@ def test_gcn_learns_a_separable_toy_graph(tmp_path):
         return summarize(scores.numpy(), truth)["mAP"]
 
     before = test_map(model)
-    train_cfg = OmegaConf.create({"epochs": 150, "eval_every": 10, "patience": 100, "progress": False})
+    train_cfg = OmegaConf.create({"epochs": 150, "eval_every": 10, "patience": 100, "progress": False,
+                                  "precision": precision})
     result = fit(model, graph, sampler, loss, torch.optim.Adam(model.parameters(), lr=0.01), train_cfg,
                  test_map, lambda values, step: None, generator)
     assert result.epochs_run == 150
