@@ -55,9 +55,9 @@ class BlockAdjacency:
         return self.blocks[0].dtype if self.blocks else self.rest.dtype
 
     def to(self, dtype: torch.dtype) -> BlockAdjacency:
-        """The same operator with its dense blocks stored in ``dtype``: their products then take ``h`` in it
-        (bfloat16: the CPU's matrix units, float32 accumulation) and add into the rest's product, which
-        stays in the rest's dtype (torch has no bfloat16 sparse product on CPU), as does the result."""
+        """The same operator with its dense blocks stored in ``dtype``: products then run in it (``h`` cast to
+        it; bfloat16: the CPU's matrix units, float32 accumulation) and return it, the sparse rest's
+        product staying in the rest's dtype (torch has no bfloat16 sparse product on CPU) and added in."""
         blocks = tuple(b.to(dtype) for b in self.blocks)
         blocks_t = tuple(low if t is b else t.to(dtype) for b, t, low in zip(self.blocks, self.blocks_t, blocks))
         return dataclasses.replace(self, blocks=blocks, blocks_t=blocks_t)
@@ -112,7 +112,7 @@ class BlockAdjacency:
 
     @_own_dtypes
     def product(self, h: Tensor, transpose: bool = False) -> Tensor:
-        """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``, in the rest's dtype."""
+        """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``, in the blocks' dtype."""
         out = (self.rest_t if transpose else self.rest) @ h.to(self.rest.dtype)  # fresh: the blocks add into it
         h = h.to(self.dtype)
         sorted_h = h if self.order is None else h[self.order]
@@ -121,7 +121,7 @@ class BlockAdjacency:
 
     def _add_blocks(self, out: Tensor, products) -> Tensor:
         """``out (N, C)`` plus, for each ``(start, lhs, rhs)`` of ``products``, ``lhs @ rhs`` added into the
-        rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order.
+        rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order; in the blocks' dtype.
 
         Each product accumulates in place (``addmm_``): no per-block buffers, concatenation or sum; into
         ``out`` itself when the blocks are in its order and dtype."""
@@ -129,7 +129,7 @@ class BlockAdjacency:
         acc = out if direct else out.new_zeros(out.shape, dtype=self.dtype)
         for start, lhs, rhs in products:
             acc[start:start + len(lhs)].addmm_(lhs, rhs)
-        return out if direct else (acc if self.order is None else acc[self.inverse]) + out
+        return out if direct else (acc if self.order is None else acc[self.inverse]).add_(out)
 
     def matmul_rows(self, h: Tensor, rows: Tensor) -> Tensor:
         """``(A @ h)[rows]`` with a gradient for ``h``, at the cost of those rows only: ``h (N, C)``,
@@ -170,7 +170,7 @@ class _RowPlan:
 
 @_own_dtypes
 def _rows_product(adj: BlockAdjacency, plan: _RowPlan, h: Tensor) -> Tensor:
-    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``, in the rest's dtype."""
+    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``, in the blocks' dtype."""
     # the rest is a few thousand entries per thousand nodes: its full product costs less than picking rows
     out = (adj.rest @ h.to(adj.rest.dtype))[plan.ids]
     acc = out if out.dtype == adj.dtype else out.new_zeros(out.shape, dtype=adj.dtype)
@@ -179,14 +179,15 @@ def _rows_product(adj: BlockAdjacency, plan: _RowPlan, h: Tensor) -> Tensor:
     for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts):
         if b > a:
             acc[a:b].addmm_(picked, sorted_h[start:start + picked.shape[1]])
-    out = out if acc is out else acc + out
+    out = out if acc is out else acc.add_(out)
     return out if plan.unsort is None else out[plan.unsort]
 
 
 def _rows_product_t(adj: BlockAdjacency, plan: _RowPlan, grad: Tensor) -> Tensor:
     """``A[plan's rows]^T @ grad``: ``(S, C) -> (N, C)``, the gradient of :func:`_rows_product`."""
     grad = grad if plan.unsort is None else torch.empty_like(grad).index_copy_(0, plan.unsort, grad)
-    spread = grad.new_zeros(adj.shape[0], grad.shape[1]).index_put_((plan.ids,), grad, accumulate=True)
+    spread = grad.new_zeros(adj.shape[0], grad.shape[1], dtype=adj.rest.dtype)
+    spread.index_put_((plan.ids,), grad.to(adj.rest.dtype), accumulate=True)
     low = grad.to(adj.dtype)
     products = ((start, picked.T, low[a:b]) for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts)
                 if b > a)

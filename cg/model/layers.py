@@ -91,7 +91,7 @@ class PrecomputedGCNConv(torch.nn.Module):
             x, x_t = (x, x_t) if rows is None else (x[rows], None)
             return linear(x, self.lin.weight, self.bias, x_t, negative_slope)
         h = propagate(adj, linear(x, self.lin.weight), adj_t, rows)
-        h = h if self.bias is None else h + self.bias
+        h = h if self.bias is None else h + self.bias.to(h.dtype)  # a bfloat16 product stays bfloat16
         return h if negative_slope is None else F.leaky_relu(h, negative_slope)
 
     def extra_repr(self) -> str:
@@ -104,8 +104,9 @@ class Dropout(torch.nn.Dropout):
     four elements. At paper scale ``bernoulli_`` took a fifth of a GCN epoch and ``rand`` a tenth.
 
     ``p`` is used rounded to a multiple of ``2**-16`` (0.4 becomes 0.399994), and the scale is the
-    exact ``1 / (1 - p_rounded)``, so the expectation of every element is unchanged (for 16-bit input
-    the product is taken in float32 and rounded to the nearest value after it, not the scale before).
+    exact ``1 / (1 - p_rounded)``, so the expectation of every element is unchanged. Kept values are
+    scaled in float32 and rounded once to ``x``'s dtype (a bfloat16 multiplier would round the scale
+    1.66665 of p = 0.4 to 1.6641 first, shrinking every kept value by 0.16 %).
     Shapes and dtype: any, unchanged.
     """
 
@@ -114,18 +115,19 @@ class Dropout(torch.nn.Dropout):
             return x
         if self.p == 1:
             return torch.zeros_like(x)
-        return (x * keep_mask(x, self.p)).to(x.dtype)
+        keep, scale = keep_mask(x, self.p)
+        return (x * keep).mul_(scale)  # x * 1 and x * 0 are exact: one rounding, the scale's
 
 
-def keep_mask(x: Tensor, p: float) -> Tensor:
-    """Inverted-dropout multiplier of ``x``'s shape: ``1 / (1 - q)`` with probability ``1 - q``, else 0, where
-    ``q = round(p * 2**16) / 2**16``; its randomness comes from torch's default generator (:func:`random_words`).
-    In ``x``'s dtype, or float32 for 16-bit ``x``: bfloat16 would round the scale 1.6667 of p = 0.4 to 1.6641."""
+def keep_mask(x: Tensor, p: float) -> tuple[Tensor, float]:
+    """Inverted dropout's ``(keep, scale)``: ``keep`` a bool tensor of ``x``'s shape, True with probability
+    ``1 - q`` where ``q = round(p * 2**16) / 2**16``, and ``scale = 1 / (1 - q)``; its randomness comes from
+    torch's default generator (:func:`random_words`)."""
     n, levels = x.numel(), 1 << 16
     dropped = round(p * levels)
     # uniform 64-bit words are uniform in every bit, so each int16 view is uniform in [-2**15, 2**15)
-    bits = random_words((n + 3) // 4, x.device).view(torch.int16)[:n].view(x.shape).to(torch.float32)
-    return bits.ge_(dropped - levels // 2).mul_(levels / (levels - dropped)).to(torch.promote_types(x.dtype, torch.float32))
+    bits = random_words((n + 3) // 4, x.device).view(torch.int16)[:n].view(x.shape)
+    return bits >= dropped - levels // 2, levels / (levels - dropped)
 
 
 def random_words(count: int, device: torch.device) -> Tensor:

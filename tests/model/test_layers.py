@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import sys
 from pathlib import Path
@@ -124,19 +125,25 @@ def test_init_is_glorot_weight_and_zero_bias() -> None:
     assert torch.equal(layer.bias, torch.zeros(100))
 
 
-def test_benchmark_smoke(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_benchmark_smoke(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     spec = importlib.util.spec_from_file_location("gcn_epoch", BENCHMARK)
     module = importlib.util.module_from_spec(spec)
     # dataclasses look their module up in sys.modules while the file executes.
     monkeypatch.setitem(sys.modules, "gcn_epoch", module)
     spec.loader.exec_module(module)
-    result = module.main(["--smoke"])
+    records = module.main(["--smoke", "--scale", "1", "2", "--json", str(tmp_path / "out.json")])
     printed = capsys.readouterr().out
-    for word in ("harness", "pyg", "dense", "pyg/harness", "s/epoch"):
+    for word in ("fp32", "bf16", "pyg", "dense", "s/epoch", "scale 2 vs 1", "peak RSS"):
         assert word in printed
-    assert set(result["diffs"]) == {"harness", "csr", "dense"}
-    assert max(result["diffs"].values()) <= 1e-4
-    assert all(t["epoch_s"] > 0 for t in result["timings"].values())
+    assert json.loads((tmp_path / "out.json").read_text()) == json.loads(json.dumps(records))
+    assert [r["scale"] for r in records] == [1, 2] and records[1]["nodes"] == 2 * 6 * 3 + 3
+    for record in records:
+        assert set(record["max_diff_vs_pyg"]) == {"fp32", "csr", "dense"}
+        assert max(record["max_diff_vs_pyg"].values()) <= 1e-4 and 0 < record["bf16_rel_diff"] <= 0.05
+        assert all(record[key] > 0 for key in ("harness_fp32_s", "harness_bf16_s", "pyg_s", "peak_rss_mb"))
+    # references that would not fit the memory budget are not run, and say so
+    small = module.main(["--smoke", "--memory-gb", "0"])[0]
+    assert small["pyg_s"] is None and small["csr_s"] is None and small["max_diff_vs_pyg"] == {}
 
 
 def test_dropout_keeps_with_probability_one_minus_p_and_scales() -> None:
@@ -162,23 +169,21 @@ def test_dropout_edge_probabilities(p: float) -> None:
 @pytest.mark.parametrize("p", [0.1, 0.5, 0.9])
 def test_keep_mask_rate_and_independence(p: float) -> None:
     torch.manual_seed(1)
-    keep = keep_mask(torch.empty(1001, 203), p) > 0  # numel not a multiple of 4: the last draw is cut
+    keep = keep_mask(torch.empty(1001, 203), p)[0]  # numel not a multiple of 4: the last draw is cut
     assert keep.float().mean().item() == pytest.approx(1 - p, abs=0.005)
     # the four 16-bit elements of one 64-bit draw are independent: neighbours kept together at (1-p)^2
     both = (keep.flatten()[:-1] & keep.flatten()[1:]).float().mean().item()
     assert both == pytest.approx((1 - p) ** 2, abs=0.005)
 
 
-@pytest.mark.parametrize(("dtype", "mask_dtype"), [(torch.float16, torch.float32), (torch.bfloat16, torch.float32),
-                                                  (torch.float32, torch.float32), (torch.float64, torch.float64)])
-def test_keep_mask_is_at_least_float32_and_follows_the_global_seed(dtype, mask_dtype) -> None:
-    x = torch.empty(64, 33, dtype=dtype)
+def test_keep_mask_is_boolean_with_the_exact_scale_and_follows_the_global_seed() -> None:
+    x = torch.empty(64, 33, dtype=torch.float16)
     torch.manual_seed(3)
-    first = keep_mask(x, 0.5)
+    first, scale = keep_mask(x, 0.5)
     torch.manual_seed(3)
-    assert first.dtype == mask_dtype and torch.equal(first, keep_mask(x, 0.5))
-    assert set(first.unique().tolist()) == {0.0, 2.0}
-    assert not torch.equal(first, keep_mask(x, 0.5))  # the generator moved on: the next mask is a new draw
+    assert first.dtype == torch.bool and first.shape == x.shape and torch.equal(first, keep_mask(x, 0.5)[0])
+    assert scale == 2.0 and keep_mask(x, 0.4)[1] == 65536 / (65536 - 26214)
+    assert not torch.equal(first, keep_mask(x, 0.5)[0])  # the generator moved on: the next mask is a new draw
 
 
 def test_bfloat16_dropout_rounds_the_product_not_the_scale() -> None:
