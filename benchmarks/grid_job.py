@@ -53,7 +53,7 @@ PHASES = [
     (2, "model", "cg.train.pipeline", "make_model"),
     (2, "fit", "cg.train.pipeline", "fit"),
     (3, "training steps", "cg.train.loop", "train_step"),
-    (3, "validation", "cg.train.pipeline", "affinities"),
+    (3, "validation (and the test queries)", "cg.train.pipeline", "affinities"),
     (2, "checkpoint, predictor, affinities", "cg.train.pipeline", "log_training_artifacts"),
 ]
 
@@ -110,21 +110,22 @@ def _timer(fn, record: list[float]):
 def transport_seconds(repeats: int = 5) -> float:
     """Seconds to pickle and unpickle what joblib sends a worker for each job (Hydra's context, the
     multirun config, the task, Hydra's singletons), as the parallel launcher does."""
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.singleton import Singleton
-    from hydra.types import HydraContext
-    from hydra.core.utils import run_job  # noqa: F401  (the worker's entry; its module holds the callbacks type)
     from hydra._internal.callbacks import Callbacks
+    from hydra._internal.hydra import Hydra
+    from hydra._internal.utils import create_config_search_path
+    from hydra.core.singleton import Singleton
+    from hydra.types import HydraContext, RunMode
+    from joblib.externals import cloudpickle
 
     from cg.run import run
-    from cg.sweep.compose import compose_full
 
-    cfg = compose_full(["+ablation=full", "hydra/launcher=parallel", "train.progress=false"])
-    context = HydraContext(config_loader=GlobalHydra.instance().hydra.config_loader, callbacks=Callbacks(cfg))
+    hydra = Hydra.create_main_hydra2("run", create_config_search_path(str(CONF)))
+    cfg = hydra.compose_config("config", ["+ablation=full", "hydra/launcher=parallel"], run_mode=RunMode.MULTIRUN)
+    context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
     payload = (0, ["loss=clipgraphs"], context, cfg, run, Singleton.get_state())
     start = time.perf_counter()
-    for _ in range(repeats):
-        pickle.loads(pickle.dumps(payload))
+    for _ in range(repeats):  # joblib's loky workers get their arguments through cloudpickle
+        pickle.loads(cloudpickle.dumps(payload))
     return (time.perf_counter() - start) / repeats
 
 

@@ -17,6 +17,7 @@ defaults:
   - train: default
   - inference: nodes
   - extract: default
+  - override hydra/sweeper: grid  # multiruns check each swept value before launching, not each job
 
 seed: 0
 images: null  # an IRONA-style image folder (<object>/<image>.<ext>), shared by extraction and features=images

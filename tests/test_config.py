@@ -73,6 +73,7 @@ def test_a_wrong_type_fails_at_composition(override, message, tmp_path):
     ("train.epochs=0", "train.epochs"),
     ("edges.negative_weights=flip", "edges.negative_weights"),
     ("sampling=hard_negative sampling.pool=3", "sampling.pool=3"),
+    ("train.precision=fp16", "train.precision='fp16': expected one of"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)

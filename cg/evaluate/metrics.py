@@ -52,6 +52,11 @@ def average_precision(scores: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return (precision * truth).sum(axis=1) / truth.sum(axis=1)
 
 
+def mean_average_precision(scores: np.ndarray, truth: np.ndarray) -> float:
+    """The mean of :func:`average_precision` over rows."""
+    return float(average_precision(scores, truth).mean())
+
+
 def truth_ranks(scores: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rank bounds of the single true room of each row.
 
@@ -111,7 +116,7 @@ def confusion(scores: np.ndarray, truth: np.ndarray) -> np.ndarray:
 def summarize(scores: np.ndarray, truth: np.ndarray, ties: str = "expected") -> dict[str, float]:
     """The headline numbers of a score matrix: mAP, Hit@1/3/5 and MRR (means over rows), and the row count."""
     return {
-        "mAP": float(average_precision(scores, truth).mean()),
+        "mAP": mean_average_precision(scores, truth),
         **{f"hit{k}": float(hit_at_k(scores, truth, k, ties).mean()) for k in (1, 3, 5)},
         "mrr": float(reciprocal_rank(scores, truth, ties).mean()),
         "n_objects": float(len(scores)),

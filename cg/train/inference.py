@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import torch
+from torch_geometric.data import Data
 
 from cg.evaluate.scores import cosine_scores, mean_by_object
 from cg.graph.build import KnowledgeGraph, isolated
@@ -10,8 +11,14 @@ from cg.graph.build import KnowledgeGraph, isolated
 @torch.no_grad()
 def embed_alone(model, x: torch.Tensor) -> torch.Tensor:
     """Embeddings ``(n, out)`` of nodes ``x (n, d)`` that see no other node."""
+    return embed(model, isolated(x.float()))
+
+
+@torch.no_grad()
+def embed(model, queries: Data) -> torch.Tensor:
+    """Embeddings ``(q, out)`` of the nodes of a query graph, ``isolated(x)`` (each node sees only itself)."""
     model.eval()
-    return model(isolated(x.float()))
+    return model(queries)
 
 
 @torch.no_grad()
@@ -31,7 +38,8 @@ def object_scores(query_scores: torch.Tensor, query_object: torch.Tensor) -> tup
     return objects, mean_by_object(query_scores, local, len(objects))
 
 
-def affinities(model, graph: KnowledgeGraph, x: torch.Tensor, node_object: torch.Tensor, rooms: str):
-    """Object-room affinities for query nodes ``x (q, d)`` of objects ``node_object (q,)``."""
-    scores = cosine_scores(embed_alone(model, x), room_embeddings(model, graph, rooms))
+def affinities(model, graph: KnowledgeGraph, queries: Data, node_object: torch.Tensor, rooms: str):
+    """Object-room affinities for the nodes of the query graph ``queries`` (``isolated(x)`` of features
+    ``x (q, d)``: build it once for queries asked at every validation) of objects ``node_object (q,)``."""
+    scores = cosine_scores(embed(model, queries), room_embeddings(model, graph, rooms))
     return object_scores(scores, node_object)

@@ -8,12 +8,14 @@ import numpy as np
 import torch
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig
+from torch_geometric.data import Data
 
 from cg import data
+from cg.evaluate import metrics
 from cg.evaluate.results import Evaluation, evaluate
 from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
-from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph, clique_order
+from cg.graph.build import KnowledgeGraph, annotation_scores, build_graph, clique_order, isolated
 from cg.graph.soft_scores import agreement_with, best_room
 from cg.model.checkpoint import load_released
 from cg.train.artifacts import log_training_artifacts
@@ -40,6 +42,15 @@ class Setup:
             objects = torch.unique(node_object)
             return self.features.object_text[objects], objects
         raise ValueError(f"inference.query={mode!r}: expected 'nodes' or 'text'")
+
+    def query_graph(self, nodes: torch.Tensor, mode: str) -> tuple[Data, torch.Tensor]:
+        """:meth:`queries` as the graph they pass through the network in, ``isolated(x)``, and their objects."""
+        x, node_object = self.queries(nodes, mode)
+        return isolated(x.float()), node_object
+
+    def mean_ap(self, objects: torch.Tensor, scores: torch.Tensor) -> float:
+        """:meth:`evaluate`'s mAP alone, without its tables: what early stopping reads at every validation."""
+        return metrics.mean_average_precision(scores.numpy(), self.truth[objects.numpy()])
 
     def evaluate(self, objects: torch.Tensor, scores: torch.Tensor, ties: str) -> Evaluation:
         rows = objects.numpy()
@@ -106,14 +117,12 @@ def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
     sampler = sampler_for(cfg.sampling, graph)
     optimizer = adam(model, cfg.train)
 
-    def scores_of(model, nodes):
-        return affinities(model, graph, *s.queries(nodes, cfg.inference.query), cfg.inference.rooms)
-
-    validate = lambda m: s.evaluate(*scores_of(m, s.split.val), cfg.evaluate.ties).metrics["mAP"]
+    val, test = (s.query_graph(nodes, cfg.inference.query) for nodes in (s.split.val, s.split.test))
+    validate = lambda m: s.mean_ap(*affinities(m, graph, *val, cfg.inference.rooms))
     result = fit(model, graph, sampler, loss_function(cfg.loss), optimizer, cfg.train, validate,
                  tracker.log_metrics, generator)
     tracker.log_metrics({"best_epoch": result.best_epoch, "best_val_mAP": result.best_val, "epochs_run": result.epochs_run})
-    objects, scores = scores_of(model, s.split.test)
+    objects, scores = affinities(model, graph, *test, cfg.inference.rooms)
     evaluation = s.evaluate(objects, scores, cfg.evaluate.ties)
     log_training_artifacts(tracker, cfg, model, graph, s, objects, scores)
     return evaluation

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from cg.evaluate.metrics import summarize
-from cg.graph.build import build_graph
+from cg.graph.build import build_graph, isolated
 from cg.loss import clipgraphs_loss
 from cg.model.encoders import GCNEncoder
 from cg.sampling import RoomAnchorSampler
@@ -44,7 +44,7 @@ def test_gcn_learns_a_separable_toy_graph(precision, tmp_path):
     truth = np.eye(4, dtype=bool)[object_room[test].numpy()]
 
     def test_map(m):
-        _, scores = affinities(m, graph, x[test], torch.arange(len(test)), "graph")
+        _, scores = affinities(m, graph, isolated(x[test]), torch.arange(len(test)), "graph")
         return summarize(scores.numpy(), truth)["mAP"]
 
     before = test_map(model)

@@ -1,0 +1,1 @@
+"""Hydra plugins of the cg project (Hydra looks for plugins in the hydra_plugins namespace package only)."""

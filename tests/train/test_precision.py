@@ -1,0 +1,121 @@
+"""train.precision=bf16: bfloat16 products on CPU, float32 master weights, results close to float32."""
+from __future__ import annotations
+
+import contextlib
+import copy
+
+import pytest
+import torch
+from hydra.utils import instantiate
+from torch.utils._python_dispatch import TorchDispatchMode
+
+from cg.graph.build import build_graph
+from cg.run import run
+from cg.train.loop import adam, loss_function, sampler_for, train_step
+from cg.train.precision import lowered
+from tests.conftest import compose_config
+
+PRODUCTS = {"mm", "addmm", "addmm_", "bmm", "_linear_pointwise"}
+
+
+class _Products(TorchDispatchMode):
+    """Records the dtypes of the operands of every dense 2-d matrix product that runs (the loss's batched
+    products are 3-d; the sparse rest's products, float32 by design, have a sparse operand)."""
+
+    def __init__(self):
+        super().__init__()
+        self.dtypes: list[set[torch.dtype]] = []
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        tensors = [a for a in args if isinstance(a, torch.Tensor)]
+        if func.overloadpacket.__name__ in PRODUCTS and all(t.layout == torch.strided and t.dim() <= 2 for t in tensors):
+            self.dtypes.append({t.dtype for t in tensors if t.dim() == 2})
+        return func(*args, **(kwargs or {}))
+
+
+def _setup(model: str, tmp_path):
+    """``model=...`` on three rooms of 80 image nodes (dense blocks, as at paper scale), a step's pieces."""
+    cfg = compose_config([f"model={model}", "sampling.k=4"], tmp_path)
+    generator = torch.Generator().manual_seed(0)
+    node_object = torch.arange(6).repeat_interleave(40)
+    x, rooms = torch.randn(240, cfg.arch.dim, generator=generator), torch.randn(3, cfg.arch.dim, generator=generator)
+    pos, neg = torch.rand(2, 6, 3, generator=generator).numpy()
+    torch.manual_seed(0)
+    net = instantiate(cfg.model.net)
+    graph = build_graph(x, node_object, torch.tensor([0, 0, 1, 1, 2, 2]), rooms, pos, neg, cfg.edges, generator,
+                        edge_list=net.needs_edge_list)
+    return cfg, net, graph
+
+
+def _step(cfg, net, graph, precision: str, mode: TorchDispatchMode | None = None):
+    """One training step from the same weights and streams; returns the loss, the net, its optimizer."""
+    optimizer = adam(net, cfg.train)
+    torch.manual_seed(1)
+    sampler = sampler_for(cfg.sampling, graph)
+    generator = torch.Generator().manual_seed(1)
+    with mode or contextlib.nullcontext():
+        loss = train_step(net, lowered(graph, precision), sampler, loss_function(cfg.loss), optimizer, generator, precision)
+    return loss, optimizer
+
+
+def test_bf16_runs_the_products_in_bfloat16_and_fp32_does_not(tmp_path) -> None:
+    cfg, net, graph = _setup("gcn", tmp_path)
+    assert len(graph.data.adj.blocks) == 3
+    seen = {}
+    for precision in ("fp32", "bf16"):
+        mode = _Products()
+        _step(cfg, copy.deepcopy(net), graph, precision, mode)
+        seen[precision] = mode.dtypes
+    assert seen["fp32"] and all(d == {torch.float32} for d in seen["fp32"])
+    # every dense product of the bf16 step (forward and backward: conv GEMMs, blocks, head) is bfloat16
+    assert seen["bf16"] and all(d == {torch.bfloat16} for d in seen["bf16"]), seen["bf16"]
+
+
+@pytest.mark.parametrize("model", ["gcn", "gcn_residual", "mlp", "gat", "sage", "propagation"])
+def test_bf16_step_is_close_to_fp32_and_keeps_float32_master_weights(model: str, tmp_path) -> None:
+    cfg, net, graph = _setup(model, tmp_path)
+    start = copy.deepcopy(net.state_dict())
+    results = {}
+    for precision in ("fp32", "bf16"):
+        net.load_state_dict(start)
+        loss, optimizer = _step(cfg, net, graph, precision)
+        grads = [p.grad.clone() for p in net.parameters()]
+        results[precision] = loss, grads, copy.deepcopy(net.state_dict())
+        assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in net.parameters())
+        assert all(t.dtype == torch.float32 for state in optimizer.state.values() for t in state.values()
+                   if t.is_floating_point() and t.dim() > 0)
+    (loss32, grads32, after32), (loss16, grads16, after16) = results["fp32"], results["bf16"]
+    # the loss is a mean of terms of order s / T ~ 10 (cosines over T = 0.1) that nearly cancel here
+    assert loss16 == pytest.approx(loss32, abs=5e-3)
+    worst = max(((g16 - g32).norm() / g32.norm().clamp(min=1e-6)).item() for g32, g16 in zip(grads32, grads16))
+    # bfloat16 keeps ~3 significant digits of each product (worst parameter here: 0.1 % to 5.5 %, GAT's
+    # attention vector the largest)
+    assert worst <= 0.1
+    assert any(not torch.equal(after32[k], after16[k]) for k in after32)  # bf16 was not silently float32
+
+
+def test_lowered_graph_casts_the_constant_operands_once_and_shares_the_rest(tmp_path) -> None:
+    _, _, graph = _setup("gcn", tmp_path)
+    assert lowered(graph, "fp32") is graph
+    low = lowered(graph, "bf16").data
+    assert low.adj_x.dtype == low.adj_x_t.dtype == low.adj.blocks[0].dtype == torch.bfloat16
+    assert low.x is graph.data.x and low.adj.rest is graph.data.adj.rest  # float32, not copied
+    assert graph.data.adj_x.dtype == graph.data.adj.blocks[0].dtype == torch.float32  # the original is intact
+
+
+def test_bf16_test_map_over_5_seeds_is_within_0005_of_fp32(real_data, tracking_uri, tmp_path) -> None:
+    """The unseen recipe (text features, the released GCN, the paper's loss and sampling), trained in full,
+    one torch thread per run as the main job's parallel launcher runs each job. bfloat16 rounding sends
+    each seed's training elsewhere (test mAP per seed moves by up to ~0.03), so the mean over 5 seeds moves
+    too: 0.3301 -> 0.3315 here; with 2 threads (other GEMM splits) it moved to 0.3353, 0.0052 off."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        means = {}
+        for precision in ("fp32", "bf16"):
+            maps = [run(compose_config([f"seed={seed}", f"train.precision={precision}", "train.tsne=false",
+                                        "train.progress=false"], tmp_path, quick=False)) for seed in range(5)]
+            means[precision] = sum(maps) / 5
+    finally:
+        torch.set_num_threads(threads)
+    assert abs(means["bf16"] - means["fp32"]) <= 0.005, means
