@@ -117,16 +117,16 @@ class BlockAdjacency:
         h = h.to(self.dtype)
         sorted_h = h if self.order is None else h[self.order]
         blocks = self.blocks_t if transpose else self.blocks
-        return self._add_blocks(out, ((s, b, sorted_h[s:s + len(b)]) for s, b in zip(self.starts, blocks)))
+        return self._add_blocks(out, ((s, b, sorted_h[s:s + len(b)]) for s, b in zip(self.starts, blocks)), self.dtype)
 
-    def _add_blocks(self, out: Tensor, products) -> Tensor:
-        """``out (N, C)`` plus, for each ``(start, lhs, rhs)`` of ``products``, ``lhs @ rhs`` added into the
-        rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order; in the blocks' dtype.
+    def _add_blocks(self, out: Tensor, products, dtype: torch.dtype) -> Tensor:
+        """``out (N, C)`` plus, for each ``(start, lhs, rhs)`` of ``products`` (in ``dtype``), ``lhs @ rhs`` added
+        into the rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order; in ``dtype``.
 
         Each product accumulates in place (``addmm_``): no per-block buffers, concatenation or sum; into
         ``out`` itself when the blocks are in its order and dtype."""
-        direct = self.order is None and out.dtype == self.dtype
-        acc = out if direct else out.new_zeros(out.shape, dtype=self.dtype)
+        direct = self.order is None and out.dtype == dtype
+        acc = out if direct else out.new_zeros(out.shape, dtype=dtype)
         for start, lhs, rhs in products:
             acc[start:start + len(lhs)].addmm_(lhs, rhs)
         return out if direct else (acc if self.order is None else acc[self.inverse]).add_(out)
@@ -146,7 +146,9 @@ class _RowPlan:
     """Where ``rows`` fall in a ``BlockAdjacency``: ``ids`` the rows sorted by their position in the
     blocks' order, ``unsort`` the permutation back to the caller's order (``None``: already sorted),
     and per dense block the span ``(a, b)`` of ``ids`` inside it and those rows of the block ``(b - a, size)``
-    (gathered once: the forward and the backward product both read them)."""
+    (gathered once: the forward and the backward product both read them), in the rest's dtype: the row
+    counts change every step, and oneDNN's bfloat16 GEMM compiles a kernel for each new shape (~5 ms
+    apiece here, 35 of them a step) where float32 on MKL takes the few such rows at ~0.05 ms."""
 
     ids: Tensor
     unsort: Tensor | None
@@ -164,34 +166,32 @@ class _RowPlan:
         ends = starts + torch.tensor([len(b) for b in adj.blocks], dtype=position.dtype)
         # the blocks are disjoint position ranges, so each one's rows are one span of the sorted positions
         spans = tuple(zip(torch.searchsorted(position, starts).tolist(), torch.searchsorted(position, ends).tolist()))
-        block_rows = tuple(block[position[a:b] - start] for (a, b), start, block in zip(spans, adj.starts, adj.blocks))
+        block_rows = tuple(block[position[a:b] - start].to(adj.rest.dtype)
+                           for (a, b), start, block in zip(spans, adj.starts, adj.blocks))
         return cls(rows, unsort, spans, block_rows)
 
 
 @_own_dtypes
 def _rows_product(adj: BlockAdjacency, plan: _RowPlan, h: Tensor) -> Tensor:
-    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``, in the blocks' dtype."""
+    """``(A @ h)[plan's rows]``: ``(N, C) -> (S, C)``, in the rest's dtype (see :class:`_RowPlan`)."""
+    h = h.to(adj.rest.dtype)
     # the rest is a few thousand entries per thousand nodes: its full product costs less than picking rows
-    out = (adj.rest @ h.to(adj.rest.dtype))[plan.ids]
-    acc = out if out.dtype == adj.dtype else out.new_zeros(out.shape, dtype=adj.dtype)
-    h = h.to(adj.dtype)
+    out = (adj.rest @ h)[plan.ids]
     sorted_h = h if adj.order is None else h[adj.order]
     for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts):
         if b > a:
-            acc[a:b].addmm_(picked, sorted_h[start:start + picked.shape[1]])
-    out = out if acc is out else acc.add_(out)
+            out[a:b].addmm_(picked, sorted_h[start:start + picked.shape[1]])
     return out if plan.unsort is None else out[plan.unsort]
 
 
 def _rows_product_t(adj: BlockAdjacency, plan: _RowPlan, grad: Tensor) -> Tensor:
     """``A[plan's rows]^T @ grad``: ``(S, C) -> (N, C)``, the gradient of :func:`_rows_product`."""
+    grad = grad.to(adj.rest.dtype)
     grad = grad if plan.unsort is None else torch.empty_like(grad).index_copy_(0, plan.unsort, grad)
-    spread = grad.new_zeros(adj.shape[0], grad.shape[1], dtype=adj.rest.dtype)
-    spread.index_put_((plan.ids,), grad.to(adj.rest.dtype), accumulate=True)
-    low = grad.to(adj.dtype)
-    products = ((start, picked.T, low[a:b]) for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts)
+    spread = grad.new_zeros(adj.shape[0], grad.shape[1]).index_put_((plan.ids,), grad, accumulate=True)
+    products = ((start, picked.T, grad[a:b]) for (a, b), picked, start in zip(plan.spans, plan.block_rows, adj.starts)
                 if b > a)
-    return adj._add_blocks(adj.rest_t @ spread, products)
+    return adj._add_blocks(adj.rest_t @ spread, products, grad.dtype)
 
 
 class _RowsMatmul(torch.autograd.Function):

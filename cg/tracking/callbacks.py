@@ -8,15 +8,16 @@ from hydra.experimental.callback import Callback
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
-from cg.tracking.mlflow_run import PARENT_RUN_ENV, git_commit
+from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit
 from cg.tracking.store import open_store
 
 
 class ParentRunCallback(Callback):
     """Opens a parent run when a multirun starts and closes it when the multirun ends.
 
-    Jobs find the parent through an environment variable, which also reaches the worker
-    processes of a parallel launcher (they are started after this hook runs).
+    Jobs find the parent, and the commit it records, through environment variables, which also reach
+    the worker processes of a parallel launcher (they are started after this hook runs): two git
+    subprocesses per job (~10 ms) were a visible share of a short grid job.
     """
 
     def __init__(self) -> None:
@@ -28,9 +29,10 @@ class ParentRunCallback(Callback):
         tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit()}
         run = client.create_run(experiment_id, tags=tags, run_name="multirun " + " ".join(sys.argv[1:]))
         self.run_id = run.info.run_id
-        os.environ[PARENT_RUN_ENV] = self.run_id
+        os.environ[PARENT_RUN_ENV], os.environ[COMMIT_ENV] = self.run_id, tags["cg.commit"]
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         if self.run_id is not None:
             MlflowClient(tracking_uri=config.tracking.uri).set_terminated(self.run_id, "FINISHED")
             os.environ.pop(PARENT_RUN_ENV, None)
+            os.environ.pop(COMMIT_ENV, None)

@@ -24,6 +24,8 @@ from omegaconf import DictConfig, OmegaConf
 from cg.tracking.store import open_store
 
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
+# set by the multirun callback too: the jobs of one multirun share its commit instead of asking git each
+COMMIT_ENV = "CG_COMMIT"
 _BATCH = 100  # MLflow's limit of params per log_batch call
 
 MetricsListener = Callable[[dict[str, float], int], None]
@@ -139,7 +141,8 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     mlflow.set_tracking_uri(cfg.tracking.uri)  # artifact helpers used inside the run (log_figure) read it
     client, experiment_id = open_store(cfg.tracking.uri, cfg.tracking.experiment)
     # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
-    tags = {"cg.command": command, "cg.commit": git_commit(), "cg.role": "job", "cg.threads": str(torch.get_num_threads())}
+    commit = os.environ.get(COMMIT_ENV) or git_commit()
+    tags = {"cg.command": command, "cg.commit": commit, "cg.role": "job", "cg.threads": str(torch.get_num_threads())}
     if os.environ.get(PARENT_RUN_ENV):
         tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
     tags.update(context.tags)

@@ -3,20 +3,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import pandas as pd
+import torch
+from omegaconf import OmegaConf
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
-import torch  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
-from sklearn.manifold import TSNE  # noqa: E402
-
-from cg.train.inference import room_embeddings  # noqa: E402
+from cg.train.inference import room_embeddings
 
 
 def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[str], n_objects: int, seed: int = 0):
     """2-D t-SNE of node embeddings ``(n, D)`` coloured by room ``(n,)``; the last rows are the rooms (stars)."""
+    plt = _pyplot()
+    from sklearn.manifold import TSNE  # imported here: ~1.5 s that runs without t-SNE (a grid) never need
+
     perplexity = min(30.0, max(2.0, (len(embeddings) - 1) / 3))
     points = TSNE(2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(embeddings.numpy())
     figure, axes = plt.subplots(figsize=(8, 7))
@@ -31,6 +29,15 @@ def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[
     axes.legend(fontsize=7, markerscale=1.5, loc="best", ncol=2)
     figure.tight_layout()
     return figure
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, never a window
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def predictor_bundle(cfg, model, rooms: torch.Tensor, room_names: list[str]) -> dict:
@@ -56,7 +63,7 @@ def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Ten
         rooms = torch.cat([graph.node_room, torch.arange(len(graph.room_nodes))])
         figure = tsne_figure(embeddings, rooms, setup.features.room_names, n)
         tracker.log_figure(figure, "tsne.png")
-        plt.close(figure)
+        _pyplot().close(figure)
 
 
 @torch.no_grad()

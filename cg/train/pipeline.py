@@ -107,6 +107,10 @@ def run_clipgraphs(cfg: DictConfig, tracker) -> Evaluation:
     """Train the graph network on the training graph, select on val mAP, evaluate the test queries."""
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
+    # deterministic mode also fills every new tensor with NaN, in case a kernel read memory it had not
+    # written: none here does (results are bit for bit the same without), and the fills were ~1 in 7 of a
+    # short grid job's tensor ops
+    torch.utils.deterministic.fill_uninitialized_memory = False
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
     tracker.set_tags(s.features.tags)

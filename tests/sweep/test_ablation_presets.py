@@ -50,4 +50,5 @@ def test_a_parallel_multirun_nests_its_jobs_in_one_sqlite_store(real_data, track
     assert all(r.data.params["ablation"] == "loss" for r in jobs)
     assert {r.data.tags["mlflow.parentRunId"] for r in jobs} == {parent.info.run_id}
     assert {r.info.status for r in [parent, *jobs]} == {"FINISHED"}
+    assert {r.data.tags["cg.commit"] for r in jobs} == {parent.data.tags["cg.commit"]}  # asked of git once
     assert {r.data.tags["cg.threads"] for r in jobs} == {str(max(joblib.cpu_count() // 2, 1))}
