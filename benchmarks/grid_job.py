@@ -6,7 +6,8 @@ thread, which is what each worker of ``hydra/launcher=parallel`` does with its s
 ``sampling x model`` jobs of ``loss=clipgraphs edges=paper``). joblib's transport of each job to a
 worker is timed apart: the pickling of its arguments. The first job runs untimed before, as a worker
 pays imports and first-call setup once. The phases are timed by wrapping the functions that do them
-(nested phases are indented; "rest" is the job's time outside its listed children).
+(nested phases are indented; "rest" is a phase's time outside its listed children; the MLflow rows are
+calls made from within other phases too, so no "rest" counts them).
 
     python benchmarks/grid_job.py                                    # 18 jobs, a scratch MLflow store
     python benchmarks/grid_job.py loss=infonce edges=binary,paper    # another slice
@@ -38,15 +39,15 @@ PHASES = [
     (0, "run_job (Hydra: .hydra/ files, logging, the task)", "hydra._internal.core_plugins.basic_launcher", "run_job"),
     (1, "task: cg.run.run", "cg.run", "run"),
     (2, "validate the config", "cg.run", "validate"),
-    (2, "open the MLflow store", "cg.tracking.mlflow_run", "open_store"),
-    (2, "git commit (subprocess)", "cg.tracking.mlflow_run", "git_commit"),
-    (2, "create the run", "mlflow.tracking.client", "MlflowClient.create_run"),
-    (2, "log params", "cg.tracking.mlflow_run", "Tracker.log_params"),
-    (2, "log tags", "cg.tracking.mlflow_run", "Tracker.set_tags"),
-    (2, "log text artifacts", "cg.tracking.mlflow_run", "Tracker.log_text"),
-    (2, "log artifact folders", "cg.tracking.mlflow_run", "Tracker.log_dir"),
-    (2, "flush metrics", "cg.tracking.mlflow_run", "Tracker.flush"),
-    (2, "end the run", "mlflow.tracking.client", "MlflowClient.set_terminated"),
+    (2, "MLflow: open the store", "cg.tracking.mlflow_run", "open_store"),
+    (2, "MLflow: git commit (subprocess; a multirun's jobs take the parent's)", "cg.tracking.mlflow_run", "git_commit"),
+    (2, "MLflow: create the run", "mlflow.tracking.client", "MlflowClient.create_run"),
+    (2, "MLflow: log params", "cg.tracking.mlflow_run", "Tracker.log_params"),
+    (2, "MLflow: log tags", "cg.tracking.mlflow_run", "Tracker.set_tags"),
+    (2, "MLflow: log text artifacts", "cg.tracking.mlflow_run", "Tracker.log_text"),
+    (2, "MLflow: log artifact folders", "cg.tracking.mlflow_run", "Tracker.log_dir"),
+    (2, "MLflow: flush metrics", "cg.tracking.mlflow_run", "Tracker.flush"),
+    (2, "MLflow: end the run", "mlflow.tracking.client", "MlflowClient.set_terminated"),
     (2, "features + split", "cg.train.pipeline", "setup"),
     (2, "graph", "cg.train.pipeline", "make_graph"),
     (2, "annotation agreement", "cg.train.pipeline", "annotation_agreement"),
@@ -110,12 +111,12 @@ def _timer(fn, record: list[float]):
 def transport_seconds(repeats: int = 5) -> float:
     """Seconds to pickle and unpickle what joblib sends a worker for each job (Hydra's context, the
     multirun config, the task, Hydra's singletons), as the parallel launcher does."""
+    import cloudpickle  # what joblib's loky workers receive their arguments through
     from hydra._internal.callbacks import Callbacks
     from hydra._internal.hydra import Hydra
     from hydra._internal.utils import create_config_search_path
     from hydra.core.singleton import Singleton
     from hydra.types import HydraContext, RunMode
-    from joblib.externals import cloudpickle
 
     from cg.run import run
 
@@ -124,7 +125,7 @@ def transport_seconds(repeats: int = 5) -> float:
     context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
     payload = (0, ["loss=clipgraphs"], context, cfg, run, Singleton.get_state())
     start = time.perf_counter()
-    for _ in range(repeats):  # joblib's loky workers get their arguments through cloudpickle
+    for _ in range(repeats):
         pickle.loads(cloudpickle.dumps(payload))
     return (time.perf_counter() - start) / repeats
 
@@ -134,7 +135,7 @@ def report(seconds: dict[str, list[float]], jobs: int) -> None:
     for i, (depth, label, *_) in enumerate(PHASES):
         calls = len(seconds[label])
         print(f"{total_of[label] / jobs:8.4f}  {'  ' * depth}{label} ({calls / jobs:g} calls)")
-        children = [c for d, c, *_ in _children(i)]
+        children = [c for d, c, *_ in _children(i) if not c.startswith("MLflow")]
         if children:
             rest = total_of[label] - sum(total_of[c] for c in children)
             print(f"{rest / jobs:8.4f}  {'  ' * (depth + 1)}rest")

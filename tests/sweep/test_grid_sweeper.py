@@ -6,10 +6,13 @@ import os
 import subprocess
 import sys
 
+from hydra.core.plugins import Plugins
+from hydra.utils import get_class
 from mlflow.tracking import MlflowClient
 
-from hydra_plugins.cg_sweeper.grid_sweeper import GridSweeper
 from tests.conftest import ROOT, compose_config
+
+TARGET = "hydra_plugins.cg_sweeper.grid_sweeper.GridSweeper"
 
 
 class _Loader:
@@ -21,7 +24,8 @@ class _Loader:
 
 
 def test_the_check_composes_the_first_job_and_each_other_value_once() -> None:
-    sweeper = GridSweeper(max_batch_size=None)
+    Plugins.instance()  # Hydra's plugin scan re-executes the plugin modules: take the class it registered
+    sweeper = get_class(TARGET)(max_batch_size=None)
     sweeper.config, sweeper.hydra_context = None, type("Context", (), {"config_loader": _Loader()})()
     batch = [list(job) + ["+ablation=full"] for job in itertools.product(["loss=a", "loss=b"], ["model=x", "model=y", "model=z"])]
     sweeper.validate_batch_is_legal(batch)
@@ -31,7 +35,7 @@ def test_the_check_composes_the_first_job_and_each_other_value_once() -> None:
 
 
 def test_it_is_the_default_sweeper(tmp_path) -> None:
-    assert compose_config([], tmp_path).hydra.sweeper._target_ == "hydra_plugins.cg_sweeper.grid_sweeper.GridSweeper"
+    assert compose_config([], tmp_path).hydra.sweeper._target_ == TARGET
 
 
 def test_a_bad_value_of_an_axis_fails_before_any_job_runs(tracking_uri, tmp_path) -> None:

@@ -19,17 +19,18 @@ PRODUCTS = {"mm", "addmm", "addmm_", "bmm", "_linear_pointwise"}
 
 
 class _Products(TorchDispatchMode):
-    """Records the dtypes of the operands of every dense 2-d matrix product that runs (the loss's batched
+    """Records ``(op, lhs shape, dtypes)`` of every dense 2-d matrix product that runs (the loss's batched
     products are 3-d; the sparse rest's products, float32 by design, have a sparse operand)."""
 
     def __init__(self):
         super().__init__()
-        self.dtypes: list[set[torch.dtype]] = []
+        self.products: list[tuple[str, tuple[int, ...], set[torch.dtype]]] = []
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        tensors = [a for a in args if isinstance(a, torch.Tensor)]
-        if func.overloadpacket.__name__ in PRODUCTS and all(t.layout == torch.strided and t.dim() <= 2 for t in tensors):
-            self.dtypes.append({t.dtype for t in tensors if t.dim() == 2})
+        name, tensors = func.overloadpacket.__name__, [a for a in args if isinstance(a, torch.Tensor)]
+        if name in PRODUCTS and all(t.layout == torch.strided and t.dim() <= 2 for t in tensors):
+            lhs = tensors[1] if name in ("addmm", "addmm_") else tensors[0]
+            self.products.append((name, tuple(lhs.shape), {t.dtype for t in tensors if t.dim() == 2}))
         return func(*args, **(kwargs or {}))
 
 
@@ -65,10 +66,15 @@ def test_bf16_runs_the_products_in_bfloat16_and_fp32_does_not(tmp_path) -> None:
     for precision in ("fp32", "bf16"):
         mode = _Products()
         _step(cfg, copy.deepcopy(net), graph, precision, mode)
-        seen[precision] = mode.dtypes
-    assert seen["fp32"] and all(d == {torch.float32} for d in seen["fp32"])
-    # every dense product of the bf16 step (forward and backward: conv GEMMs, blocks, head) is bfloat16
-    assert seen["bf16"] and all(d == {torch.bfloat16} for d in seen["bf16"]), seen["bf16"]
+        seen[precision] = mode.products
+    assert seen["fp32"] and all(dtypes == {torch.float32} for *_, dtypes in seen["fp32"])
+    # bf16: the convolutions' GEMMs, the full block products (square blocks of 80) and the head, forward
+    # and backward, in bfloat16; float32 only the last layer's few-row block products, by design
+    low = [(name, shape) for name, shape, dtypes in seen["bf16"] if dtypes == {torch.bfloat16}]
+    high = [(name, shape) for name, shape, dtypes in seen["bf16"] if dtypes == {torch.float32}]
+    assert len(low) + len(high) == len(seen["bf16"]) == len(seen["fp32"])
+    assert sum(name == "_linear_pointwise" for name, _ in low) == 6 and (("addmm_", (80, 80)) in low)
+    assert high and all(name == "addmm_" and shape[0] != shape[1] for name, shape in high), high
 
 
 @pytest.mark.parametrize("model", ["gcn", "gcn_residual", "mlp", "gat", "sage", "propagation"])
