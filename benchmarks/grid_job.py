@@ -154,6 +154,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="cg-grid-job-") as tmp:
         os.environ.setdefault("MLFLOW_TRACKING_URI", f"sqlite:///{Path(tmp) / 'mlflow.db'}")
+        os.chdir(tmp)  # a new sqlite store puts its artifacts in ./mlruns
         multirun(["loss=clipgraphs", "edges=paper", "sampling=room_anchor", "model=gcn"], Path(tmp) / "warm")
         seconds = timed_phases()
         profiler = cProfile.Profile() if args.profile else None
