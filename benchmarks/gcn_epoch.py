@@ -3,7 +3,7 @@ bfloat16 vs PyG's default path vs a dense adjacency, in one run.
 
 Builds a generated graph with the paper's counts (269 objects x 15 image nodes, 17 rooms, 1024-d
 features), or ``--scale S`` times the images per object (S=10: 150 per object, 40,367 nodes, ~100 M
-same-room pairs), through the harness's own ``build_graph`` and ``conf/edges/paper.yaml`` (random
+same-room edges), through the harness's own ``build_graph`` and ``conf/edges/paper.yaml`` (random
 soft scores stand in for Housekeep's), then times the harness's own epoch (``cg.train.loop.train_step``:
 forward, room-anchor sampling, the paper's loss, backward, Adam) with these ways of running the
 ``model=gcn`` network, all from the same initial weights:
@@ -18,7 +18,7 @@ forward, room-anchor sampling, the paper's loss, backward, Adam) with these ways
   pyg      ``GCNConv(normalize=True, add_self_loops=False)`` on the edge list, ``nn.Dropout``: PyG's
            default path, normalising and scattering over every edge in every forward
 
-csr, dense and pyg need the edge list (~240 M edges at S=10): they run only where their estimated
+csr, dense and pyg need the edge list (108 M edges at S=10): they run only where their estimated
 memory fits ``--memory-gb``, and are reported as null otherwise. All share the rest of the step
 (sampler, loss, fused Adam). Per scale it prints the mean s/epoch (the goals' measure), median, min,
 ratios, the max |output - pyg| (eval mode, same weights), bf16's largest output difference from fp32

@@ -9,8 +9,8 @@ per edge), so the blocks are dense but not low rank; the split is exact, not an 
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import torch

@@ -41,7 +41,7 @@ def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, gro
 
     ``adj`` is a :class:`BlockAdjacency`; ``groups (n,)``, a clique id per node (``-1``: none), makes the
     cliques dense blocks of it. ``cliques``: edges outside ``table``, each the whole of one group's
-    same-room edges; with any, the edge list is incomplete and ``Data`` has none (no ``edge_index``,
+    same-room edges (so ``groups`` is needed with them); with any, the edge list is incomplete and ``Data`` has none (no ``edge_index``,
     ``edge_weight``, ``edge_type``)."""
     validate_weights(table)
     edge_index = torch.stack([table.src, table.dst])

@@ -1,8 +1,8 @@
 """Same-room edges (type 3) as dense per-room matrices instead of pair lists.
 
 Every pair of different objects' nodes in one room is an edge, so a room of ``m`` nodes holds ~``m^2``
-of them: at 150 images per object ~120 M pairs, which as an edge list (and its COO and CSR copies)
-takes tens of GB, while the same weights as one dense ``(m, m)`` matrix per room take ~0.5 GB and are
+of them: at 150 images per object ~100 M edges, which as an edge list (and its COO and CSR copies)
+took over 20 GB, while the same weights as one dense ``(m, m)`` matrix per room take ~0.4 GB and are
 what :class:`cg.graph.blocks.BlockAdjacency` multiplies with anyway.
 """
 from __future__ import annotations

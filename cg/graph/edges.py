@@ -233,7 +233,7 @@ def build_edges_and_cliques(
     generator: torch.Generator, min_clique: int | None = None,
 ) -> tuple[EdgeTable, list[Clique]]:
     """:func:`build_edges`, except that the type-3 edges of each room with ``min_clique`` or more nodes come
-    as a dense :class:`Clique` instead of in the table (at 150 images per object they are ~240 M edges).
+    as a dense :class:`Clique` instead of in the table (at 150 images per object ~100 M edges).
     Cliques are only made for weights that need no :func:`resolve_negative_weights` (finite, >= 0);
     ``min_clique=None``: none."""
     node_object = torch.as_tensor(node_object, dtype=torch.long)
