@@ -20,6 +20,7 @@ defaults:
   - inference: nodes
   - extract: default
   - debug: null        # debug=fast: a few epochs in a scratch store (conf/debug/)
+  - override hydra/sweeper: grid  # multiruns check each swept value before launching, not each job
 
 seed: 0
 images: null  # an IRONA-style image folder (<object>/<image>.<ext>), shared by extraction and features=images

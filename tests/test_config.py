@@ -97,6 +97,7 @@ def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tm
     ("method=wise method.adapter.steps=-1", "method.adapter.steps=-1: expected an integer >= 0"),
     ("method=prototypes method.adapter.lr=0", "method.adapter.lr=0: expected a number > 0"),
     ("method=prototypes labels=housekeep_top labels.min_agreement=2", "labels.min_agreement=2"),
+    ("train.precision=fp16", "train.precision='fp16': expected one of"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)

@@ -126,6 +126,7 @@ def test_an_ablation_axis_in_parallel(user):
         ["hard_negative", "object_anchor", "room_anchor"]
     assert {r["status"] for r in [parent, *jobs]} == {"FINISHED"}
     assert all(user.params(r["run_uuid"])["ablation"] == "sampling" for r in jobs)
+    assert {user.tags(r["run_uuid"])["cg.commit"] for r in jobs} == {user.tags(parent["run_uuid"])["cg.commit"]}
     assert {user.tags(r["run_uuid"])["cg.threads"] for r in jobs} == {str(max(os.cpu_count() // 2, 1))}
 
 
@@ -151,9 +152,9 @@ def test_images_from_a_synthetic_tree_to_a_prediction(user):
     page = (user.home / "image-reports" / "images.md").read_text()
     for table in ("Table II", "Table III", "Table IV"):
         section = page.split(table)[1].split("##")[0]
-        rows = {line.split(" |")[0]: line for line in section.splitlines() if line.startswith("| ")}
-        assert "| ViT (synthetic: random-init encoder)" in rows  # the generated runs, never as a plain ViT row
-        assert "not run: needs image features" in rows["| RN50"]
+        rows = {line.split("|")[1].strip(): line for line in section.splitlines() if line.startswith("| ")}
+        assert "ViT (synthetic: random-init encoder)" in rows  # the generated runs, never as a plain ViT row
+        assert "not run: needs image features" in rows["RN50"]
     trained = next(r for r in image_runs if user.params(r["run_uuid"])["method"] == "clipgraphs"
                    and user.params(r["run_uuid"])["inference"] == "nodes")
     image = next((tree / sorted(p.name for p in tree.iterdir())[0]).iterdir())

@@ -17,6 +17,7 @@ from omegaconf import MISSING
 from cg.errors import ConfigError
 from cg.evaluate.metrics import TIE_POLICIES
 from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
+from cg.train.precision import PRECISIONS
 
 Target = Dict[str, Any]  # a node with a ``_target_``: the class or function an option builds
 
@@ -215,10 +216,12 @@ class TrainSchema:
     progress: bool = True
     tsne: bool = True
     deterministic: bool = True
+    precision: str = "fp32"
 
     def check(self) -> None:
         for name in ("epochs", "lr", "eval_every", "patience"):
             positive(f"train.{name}", getattr(self, name))
+        one_of("train.precision", self.precision, tuple(PRECISIONS))
         expect(math.isfinite(self.weight_decay) and self.weight_decay >= 0, "train.weight_decay",
                self.weight_decay, "a finite value >= 0")
 

@@ -11,7 +11,7 @@ from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
 from cg.tracking.liveness import process_tags
-from cg.tracking.mlflow_run import PARENT_RUN_ENV, git_commit
+from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit
 from cg.tracking.store import open_store
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
@@ -46,8 +46,9 @@ class ParentRunCallback(Callback):
     """Opens a parent run when a multirun starts and ends it when the multirun ends: FINISHED, or FAILED
     (with a tag per failed job) when a job failed; FAILED too when the multirun itself stops early.
 
-    Jobs find the parent through an environment variable, which also reaches the worker processes of a
-    parallel launcher (they are started after this hook runs).
+    Jobs find the parent, and the commit it records, through environment variables, which also reach
+    the worker processes of a parallel launcher (they are started after this hook runs): two git
+    subprocesses per job (~10 ms) were a visible share of a short grid job.
     """
 
     def __init__(self) -> None:
@@ -59,7 +60,7 @@ class ParentRunCallback(Callback):
         tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit(), **process_tags()}
         run = client.create_run(experiment_id, tags=tags, run_name="multirun " + " ".join(sys.argv[1:]))
         self.run_id = run.info.run_id
-        os.environ[PARENT_RUN_ENV] = self.run_id
+        os.environ[PARENT_RUN_ENV], os.environ[COMMIT_ENV] = self.run_id, tags["cg.commit"]
         # a job's exception stops the sweep before on_multirun_end; the parent must not stay RUNNING
         atexit.register(self._end, config, early=True)
 
@@ -85,5 +86,6 @@ class ParentRunCallback(Callback):
         if not early:
             print(jobs_table(client, experiment_id, self.run_id))
         os.environ.pop(PARENT_RUN_ENV, None)
+        os.environ.pop(COMMIT_ENV, None)
         self.run_id = None
         return bool(failed)

@@ -12,11 +12,14 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig
+from torch_geometric.data import Data
 
 from cg import data
+from cg.evaluate import metrics
 from cg.evaluate.results import Evaluation, evaluate
 from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
+from cg.graph.build import isolated
 from cg.graph.soft_scores import agreement_with, best_room
 from cg.tracking import Tracker
 from cg.train.artifacts import log_training_artifacts
@@ -47,6 +50,15 @@ class Setup:
             objects = torch.unique(node_object)
             return self.features.object_text[objects], objects
         raise ValueError(f"inference.query={mode!r}: expected 'nodes' or 'text'")
+
+    def query_graph(self, nodes: torch.Tensor, mode: str) -> tuple[Data, torch.Tensor]:
+        """:meth:`queries` as the graph they pass through the network in, ``isolated(x)``, and their objects."""
+        x, node_object = self.queries(nodes, mode)
+        return isolated(x.float()), node_object
+
+    def mean_ap(self, objects: torch.Tensor, scores: torch.Tensor) -> float:
+        """:meth:`evaluate`'s mAP alone, without its tables: what early stopping reads at every validation."""
+        return metrics.mean_average_precision(scores.numpy(), self.truth[objects.numpy()])
 
     def evaluate(self, objects: torch.Tensor, scores: torch.Tensor, ties: str) -> Evaluation:
         rows = objects.numpy()
@@ -106,6 +118,10 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
     folds over the train and val objects, then a refit) and evaluates the test queries."""
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(cfg.train.deterministic, warn_only=True)
+    # deterministic mode also fills every new tensor with NaN, in case a kernel read memory it had not
+    # written: none here does (results are bit for bit the same without), and the fills were ~1 in 7 of a
+    # short grid job's tensor ops
+    torch.utils.deterministic.fill_uninitialized_memory = False
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
     agreement = annotation_agreement(s.features.objects, s.object_room)

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig
 
 from cg import data
@@ -29,8 +29,10 @@ def make_graph(cfg: DictConfig, s: Setup, generator: torch.Generator, nodes: tor
     pos, neg = (np.zeros((len(s.features.objects), len(s.features.room_names))) for _ in range(2))
     pos[objects], neg[objects] = annotation_scores([s.features.objects[i] for i in objects.tolist()],
                                                    cfg.edges.min_agreement)
+    # a network that does not say it reads only the adjacency gets the whole edge list
+    edge_list = getattr(get_class(cfg.model.net._target_), "needs_edge_list", True)
     return build_graph(s.features.x[nodes], s.features.node_object[nodes], s.object_room, s.features.rooms,
-                       pos, neg, cfg.edges, generator)
+                       pos, neg, cfg.edges, generator, edge_list)
 
 
 def nodes_of(s: Setup, objects: torch.Tensor) -> torch.Tensor:
@@ -66,13 +68,15 @@ class Trainer:
         self.loss = loss_function(self.cfg.loss)
 
     def scores(self, nodes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return affinities(self.model, self.graph, *self.s.queries(nodes, self.cfg.inference.query),
-                          self.cfg.inference.rooms)
+        """Objects ``(o,)`` and their room scores ``(o, R)`` for the queries of ``nodes``."""
+        return self._scores(self.s.query_graph(nodes, self.cfg.inference.query))
 
-    def val_mAP(self, nodes: torch.Tensor) -> float:
-        return self.s.evaluate(*self.scores(nodes), self.cfg.evaluate.ties).metrics["mAP"]
+    def _scores(self, queries) -> tuple[torch.Tensor, torch.Tensor]:
+        return affinities(self.model, self.graph, *queries, self.cfg.inference.rooms)
 
     def fit(self, val_nodes: torch.Tensor, train_cfg, log, generator):
-        """Train, validating on ``val_nodes``; the model ends at its best validation epoch."""
+        """Train, validating on ``val_nodes`` (their query graph built once); the model ends at its best
+        validation epoch."""
+        val = self.s.query_graph(val_nodes, self.cfg.inference.query)
         return fit(self.model, self.graph, self.sampler, self.loss, self.optimizer, train_cfg,
-                   lambda m: self.val_mAP(val_nodes), log, generator)
+                   lambda m: self.s.mean_ap(*self._scores(val)), log, generator)

@@ -43,9 +43,9 @@ def run_watched(monkeypatch, tmp_path) -> dict:
         seen["graphs"].append((x_objects.clone(), node_object.clone()))
         return build_graph(x_objects, node_object, *args)
 
-    def watch_affinities(model, graph, x, node_object, rooms):
-        objects, scores = affinities(model, graph, x, node_object, rooms)
-        seen["queries"].append({"x": x.clone(), "objects": objects.clone(), "scores": scores.clone(),
+    def watch_affinities(model, graph, queries, node_object, rooms):
+        objects, scores = affinities(model, graph, queries, node_object, rooms)
+        seen["queries"].append({"x": queries.x.clone(), "objects": objects.clone(), "scores": scores.clone(),
                                 "state": copy.deepcopy(model.state_dict())})
         return objects, scores
 

@@ -48,7 +48,7 @@ def test_a_query_is_embedded_alone_and_scored_per_object(setting):
     with torch.no_grad():  # one at a time gives the same rows: no query sees another
         one_by_one = torch.cat([model(isolated(q[None])) for q in queries])
     torch.testing.assert_close(alone, one_by_one, rtol=1e-6, atol=1e-6)
-    objects, scores = affinities(model, graph, queries, torch.tensor([4, 2, 4, 2, 7]), "graph")
+    objects, scores = affinities(model, graph, isolated(queries), torch.tensor([4, 2, 4, 2, 7]), "graph")
     rooms = room_embeddings(model, graph, "graph")
     cosine = torch.nn.functional.cosine_similarity(alone[:, None], rooms[None], dim=-1)
     assert objects.tolist() == [2, 4, 7]

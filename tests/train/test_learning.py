@@ -1,9 +1,10 @@
 """A full tiny training run on a separable toy graph: the harness must learn it."""
 import numpy as np
+import pytest
 import torch
 
 from cg.evaluate.metrics import summarize
-from cg.graph.build import build_graph
+from cg.graph.build import build_graph, isolated
 from cg.loss import clipgraphs_loss
 from cg.model.encoders import GCNEncoder
 from cg.sampling import RoomAnchorSampler
@@ -23,7 +24,8 @@ def toy(seed=0, n_rooms=4, per_room=12, dim=16):
     return x, object_room, rooms
 
 
-def test_gcn_learns_a_separable_toy_graph(tmp_path):
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_gcn_learns_a_separable_toy_graph(precision, tmp_path):
     torch.manual_seed(0)
     x, object_room, rooms = toy()
     n = len(object_room)
@@ -40,11 +42,12 @@ def test_gcn_learns_a_separable_toy_graph(tmp_path):
                                 k=5, batch_size=32)
     loss = lambda *a: clipgraphs_loss(*a, temperature=0.1)
     def mean_ap(m, nodes):  # selection reads the val nodes only; the test nodes are scored once, at the end
-        _, scores = affinities(m, graph, x[nodes], torch.arange(len(nodes)), "graph")
+        _, scores = affinities(m, graph, isolated(x[nodes]), torch.arange(len(nodes)), "graph")
         return summarize(scores.numpy(), np.eye(4, dtype=bool)[object_room[nodes].numpy()])["mAP"]
 
     before = mean_ap(model, test)
-    train_cfg = OmegaConf.create({"epochs": 150, "eval_every": 10, "patience": 100, "progress": False})
+    train_cfg = OmegaConf.create({"epochs": 150, "eval_every": 10, "patience": 100, "progress": False,
+                                  "precision": precision})
     result = fit(model, graph, sampler, loss, torch.optim.Adam(model.parameters(), lr=0.01), train_cfg,
                  lambda m: mean_ap(m, val), lambda values, step: None, generator)
     assert result.epochs_run == 150 and result.best_val > 0.85
