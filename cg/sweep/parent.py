@@ -1,13 +1,24 @@
 """The study's MLflow parent run: one per study, its id kept in the study itself so every worker and
-every resume nests its trials under the same run (tag ``sweep.study`` finds it in the MLflow UI)."""
+every resume nests its trials under the same run (tag ``sweep.study`` finds it in the MLflow UI).
+
+Workers on several machines share nothing but the study's database and the tracking store, so the id is
+recorded there atomically: each worker that finds none creates a candidate run and offers it; the
+database keeps the first offer (a unique row per study and key), and the others delete their candidate
+and adopt the winner.
+"""
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
+from optuna.storages import RDBStorage
+from optuna.storages._rdb.models import StudyUserAttributeModel  # the table behind study.user_attrs
 from optuna.study import Study
 from optuna.trial import FrozenTrial, TrialState
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
 
 from cg.sweep.spec import SweepSpec
 from cg.tracking.mlflow_run import git_commit
@@ -28,16 +39,20 @@ class Tracking:
         """Connect (creating the store's tables and the experiment if needed: hold the study lock)."""
         return cls(*open_store(uri, experiment))
 
-    def parent_run(self, study: Study, spec: SweepSpec, command: str) -> str:
-        """The parent named by the study, reopened, or a new one recorded in the study."""
-        run_id = study.user_attrs.get(PARENT_ATTR)
-        if run_id and self._exists(run_id):
-            self.client.update_run(run_id, status="RUNNING")
-            return run_id
+    def parent_run(self, study: Study, storage: RDBStorage, spec: SweepSpec, command: str) -> str:
+        """The parent named by the study, reopened; or a new one recorded in the study (``storage``), or the
+        one another worker recorded first."""
+        recorded = study.user_attrs.get(PARENT_ATTR)
+        if recorded and self._exists(recorded):
+            self.client.update_run(recorded, status="RUNNING")
+            return recorded
         tags = {"cg.role": "sweep", "sweep.study": study.study_name, "cg.command": command, "cg.commit": git_commit()}
         run_id = self.client.create_run(self.experiment_id, tags=tags, run_name=f"sweep {study.study_name}").info.run_id
+        winner = replace_attr(storage, study.study_name, PARENT_ATTR, recorded, run_id)
+        if winner != run_id:  # another worker's parent was recorded first
+            self.client.delete_run(run_id)
+            return winner
         self.client.log_text(run_id, spec.path.read_text(), "sweep.yaml")
-        study.set_user_attr(PARENT_ATTR, run_id)
         return run_id
 
     def fail_trial_runs(self, study_name: str, number: int) -> None:
@@ -62,3 +77,23 @@ class Tracking:
             return self.client.get_run(run_id).info.lifecycle_stage == "active"
         except MlflowException:
             return False
+
+
+def replace_attr(storage: RDBStorage, study_name: str, key: str, expected: str | None, value: str) -> str:
+    """Set the study's user attribute ``key`` to ``value`` only if it still holds ``expected`` (None: the
+    study has no such attribute), as one statement of the study's database; returns what ``key`` holds
+    after it: ``value`` when this call won, what another process wrote first when it lost."""
+    table = StudyUserAttributeModel.__table__
+    study_id = storage.get_study_id_from_name(study_name)
+    row = (table.c.study_id == study_id) & (table.c.key == key)
+    try:
+        with storage.engine.begin() as connection:
+            if expected is None:  # the (study_id, key) pair is unique: a second insert fails
+                connection.execute(table.insert().values(study_id=study_id, key=key, value_json=json.dumps(value)))
+            else:  # the row's lock orders concurrent updates; the later one finds the value changed
+                connection.execute(table.update().where(row & (table.c.value_json == json.dumps(expected)))
+                                   .values(value_json=json.dumps(value)))
+    except IntegrityError:
+        pass
+    with storage.engine.connect() as connection:
+        return json.loads(connection.execute(select(table.c.value_json).where(row)).scalar_one())

@@ -1,6 +1,7 @@
 """Optuna pieces built from a search-space file: the sampler, the pruner, the storage, and each suggestion."""
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -10,8 +11,11 @@ from optuna.samplers import BaseSampler, RandomSampler, TPESampler
 from optuna.storages import RDBStorage
 from optuna.study import Study
 from optuna.trial import FrozenTrial, Trial
+from sqlalchemy.exc import IntegrityError, ProgrammingError
 
 from cg.sweep.spec import ParamSpec, SweepSpec
+
+SCHEMA_TRIES = 3  # creating the storage's tables, when other workers are creating them too
 
 
 class TrialSeededSampler(BaseSampler):
@@ -65,8 +69,17 @@ def make_storage(url: str, spec: SweepSpec, on_stale: Callable[[Study, FrozenTri
     and handed to ``on_stale`` (which retries it)."""
     # several local workers may write to one sqlite file: wait for its lock instead of failing at once
     engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
-    return RDBStorage(url, engine_kwargs=engine_kwargs, heartbeat_interval=spec.heartbeat["interval"],
-                      grace_period=spec.heartbeat["grace_period"], heartbeat_stale_trial_callback=on_stale)
+    for attempt in range(SCHEMA_TRIES):
+        try:
+            return RDBStorage(url, engine_kwargs=engine_kwargs, heartbeat_interval=spec.heartbeat["interval"],
+                              grace_period=spec.heartbeat["grace_period"], heartbeat_stale_trial_callback=on_stale)
+        except (IntegrityError, ProgrammingError):
+            # workers on other machines (no shared lock file) created Optuna's tables in a fresh database at
+            # the same time: one transaction won ("duplicate key ... pg_type", "relation already exists"),
+            # and the tables are there now
+            if attempt == SCHEMA_TRIES - 1:
+                raise
+            time.sleep(1 + attempt)
 
 
 def suggest(trial: Trial, param: ParamSpec) -> Any:

@@ -15,7 +15,7 @@ from pathlib import Path
 import optuna
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from optuna.exceptions import ExperimentalWarning
-from optuna.storages import RetryHeartbeatStaleTrialCallback
+from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.study import Study
 from optuna.trial import FrozenTrial, TrialState
 
@@ -66,8 +66,8 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
     storage_url = options.storage or f"sqlite:///{directory / 'optuna.db'}"
     with study_lock(directory):
         tracking = Tracking.open(full.tracking.uri, full.tracking.experiment)
-        study = _open_study(spec, name, storage_url, tracking)
-        parent = tracking.parent_run(study, spec, " ".join(["python -m cg.sweep", *sys.argv[1:]]))
+        study, storage = _open_study(spec, name, storage_url, tracking)
+        parent = tracking.parent_run(study, storage, spec, " ".join(["python -m cg.sweep", *sys.argv[1:]]))
     out(f"study {name} in {storage_url}: {_counted(study)}/{n_trials} trials done; MLflow parent run {parent}")
     objective = Objective(spec, base, parent, directory, n_trials)
     _optimize(study, objective, n_trials, _Progress(spec, n_trials, out), spec.heartbeat["interval"], out)
@@ -98,7 +98,7 @@ def _check_command_line(spec: SweepSpec, overrides: tuple[str, ...]) -> None:
             raise SweepSpecError(f"command line: {item.input_line!r} sets a parameter that {spec.path} searches")
 
 
-def _open_study(spec: SweepSpec, name: str, url: str, tracking: Tracking) -> Study:
+def _open_study(spec: SweepSpec, name: str, url: str, tracking: Tracking) -> tuple[Study, RDBStorage]:
     def on_stale(study: Study, trial: FrozenTrial) -> None:
         # the process running this trial died: its MLflow run says RUNNING forever unless told
         tracking.fail_trial_runs(name, trial.number)
@@ -108,8 +108,9 @@ def _open_study(spec: SweepSpec, name: str, url: str, tracking: Tracking) -> Stu
         warnings.simplefilter("ignore", ExperimentalWarning)  # heartbeats are "experimental" since Optuna 2.9
         retry = RetryHeartbeatStaleTrialCallback(max_retry=1)
         storage = make_storage(url, spec, on_stale)
-    return optuna.create_study(storage=storage, study_name=name, direction=spec.direction, load_if_exists=True,
-                               sampler=make_sampler(spec), pruner=make_pruner(spec))
+    study = optuna.create_study(storage=storage, study_name=name, direction=spec.direction, load_if_exists=True,
+                                sampler=make_sampler(spec), pruner=make_pruner(spec))
+    return study, storage
 
 
 def _optimize(study: Study, objective: Objective, n_trials: int, progress: _Progress, poll: int,

@@ -7,6 +7,7 @@ import sys
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
+from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
@@ -27,6 +28,12 @@ def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) ->
     if parent:
         client, _ = open_store(tracking.uri, tracking.experiment)
         client.set_tag(parent, f"{FAILED_JOB_TAG}{hydra.job.num}", line[:5000])
+
+
+def failed_jobs(client: MlflowClient, parent: str) -> dict[int, str]:
+    """``job number -> line`` of the failed jobs recorded on the multirun's ``parent`` run so far."""
+    tags = client.get_run(parent).data.tags
+    return {int(k.removeprefix(FAILED_JOB_TAG)): v for k, v in tags.items() if k.startswith(FAILED_JOB_TAG)}
 
 
 class ParentRunCallback(Callback):
@@ -65,9 +72,9 @@ class ParentRunCallback(Callback):
         if self.run_id is None:
             return False
         client, _ = open_store(config.tracking.uri, config.tracking.experiment)
-        failed = sorted(k for k in client.get_run(self.run_id).data.tags if k.startswith(FAILED_JOB_TAG))
+        failed = sorted(failed_jobs(client, self.run_id))
         if failed:
-            client.set_tag(self.run_id, "cg.failed_jobs", ",".join(k.removeprefix(FAILED_JOB_TAG) for k in failed))
+            client.set_tag(self.run_id, "cg.failed_jobs", ",".join(map(str, failed)))
         client.set_terminated(self.run_id, "FAILED" if failed or early else "FINISHED")
         os.environ.pop(PARENT_RUN_ENV, None)
         self.run_id = None

@@ -1,0 +1,60 @@
+"""MLflow's telemetry is off in cg processes, and several cg processes write to one tracking server at once."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from mlflow.tracking import MlflowClient
+
+from tests.cli import ROOT, User
+
+PROBE = ("import mlflow.telemetry.client as client, mlflow.telemetry.utils as utils; "
+         "print(client.get_telemetry_client() is None, utils._is_ci_env_or_testing())")
+
+# one writer: a run written through the project's Tracker, one request per call (no batching)
+WRITER = """
+import sys
+from cg.tracking.mlflow_run import Tracker
+from cg.tracking.store import open_store
+import mlflow.telemetry.client
+
+assert mlflow.telemetry.client.get_telemetry_client() is None
+url, name, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+client, experiment = open_store(url, "writers")
+tracker = Tracker(client, client.create_run(experiment, run_name=name).info.run_id)
+tracker.FLUSH_SECONDS = 0
+for step in range(rounds):
+    tracker.log_metrics({f"m{i}": step * i for i in range(5)}, step)
+    tracker.log_params({f"p{step}": step})
+    tracker.set_tags({"last_step": step})
+tracker.log_text("done\\n", "done.txt")
+client.set_terminated(tracker.run_id)
+"""
+
+
+def test_mlflow_telemetry_is_off_in_a_cg_process(tmp_path):
+    """A user's shell is no CI: there, importing mlflow alone turns telemetry on; importing cg first, as every
+    ``python -m cg.*`` does, turns it off (and the variable goes on to the jobs a command starts)."""
+    user = User(tmp_path)
+    assert user.run(f'python -c "{PROBE}"').stdout.split() == ["False", "False"]
+    assert user.run(f'python -c "import cg; {PROBE}"').stdout.split() == ["True", "False"]
+    assert user.run('python -c "import cg.run, os; print(os.environ[\'MLFLOW_DISABLE_TELEMETRY\'])"').stdout.strip() == "true"
+
+
+def test_several_processes_write_to_one_server_at_once(file_server, tmp_path):
+    env, rounds = {**User(tmp_path).env(), "MLFLOW_TRACKING_URI": file_server}, 40
+    writers = [subprocess.Popen([sys.executable, "-c", WRITER, file_server, f"writer{i}", str(rounds)], cwd=ROOT,
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+               for i in range(4)]
+    outputs = [writer.communicate(timeout=600)[0] for writer in writers]
+    assert [w.returncode for w in writers] == [0] * 4, "\n".join(outputs)
+
+    client = MlflowClient(file_server)
+    runs = client.search_runs([client.get_experiment_by_name("writers").experiment_id])
+    assert sorted(r.info.run_name for r in runs) == [f"writer{i}" for i in range(4)]
+    for run in runs:
+        assert run.info.status == "FINISHED" and run.data.tags["last_step"] == str(rounds - 1)
+        assert len(run.data.params) == rounds and run.data.metrics["m3"] == 3 * (rounds - 1)
+        history = sorted(client.get_metric_history(run.info.run_id, "m1"), key=lambda m: m.step)
+        assert [m.value for m in history] == list(range(rounds))
+        assert [f.path for f in client.list_artifacts(run.info.run_id)] == ["done.txt"]
