@@ -5,6 +5,7 @@ grouped under a parent run.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from pathlib import Path
@@ -19,7 +20,7 @@ from cg.config import CONF, validate
 from cg.errors import is_user_error, reported
 from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
-from cg.tracking.callbacks import job_failed
+from cg.tracking.callbacks import JOB_TAG, job_failed
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +44,9 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     choices = {k: v for k, v in hydra_cfg.runtime.choices.items() if not k.startswith("hydra") and v is not None}
     command = " ".join(["python -m cg.run", *hydra_cfg.overrides.task])
     hydra_dir = Path(hydra_cfg.runtime.output_dir) / hydra_cfg.output_subdir if hydra_cfg.output_subdir else None
+    if hydra_cfg.mode == RunMode.MULTIRUN:  # the parent run names failed jobs by number
+        context = context or RunContext()
+        context = dataclasses.replace(context, tags={JOB_TAG: str(hydra_cfg.job.num), **context.tags})
     with tracked_run(cfg, choices, command, hydra_dir, context) as tracker:
         evaluation = job(tracker)
         log_evaluation(tracker, evaluation)

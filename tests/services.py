@@ -44,16 +44,15 @@ def postgres_bin() -> Path | None:
 @dataclass(frozen=True)
 class Postgres:
     port: int
+    bindir: Path
 
     def url(self, database: str) -> str:
         return f"postgresql://cg@127.0.0.1:{self.port}/{database}"
 
     def create_database(self, name: str) -> str:
-        """A new empty database; returns its SQLAlchemy URL."""
-        import psycopg
-
-        with psycopg.connect(self.url("postgres"), autocommit=True) as connection:
-            connection.execute(f'create database "{name}"')
+        """A new empty database, made as the README says (``createdb -h HOST -U cg NAME``); returns its URL."""
+        argv = [str(self.bindir / "createdb"), "-h", "127.0.0.1", "-p", str(self.port), "-U", "cg", name]
+        subprocess.run(argv, check=True, capture_output=True, timeout=60)
         return self.url(name)
 
 
@@ -85,7 +84,7 @@ def postgres() -> Iterator[Postgres]:
         options = f"-c listen_addresses=127.0.0.1 -p {port} -k {root} -c fsync=off -c synchronous_commit=off"
         pg("pg_ctl", "-D", str(data), "-l", str(root / "log"), "-o", options, "-w", "-t", "120", "start")
         try:
-            yield Postgres(port)
+            yield Postgres(port, bindir)
         finally:
             pg("pg_ctl", "-D", str(data), "-m", "fast", "-w", "stop")
     finally:

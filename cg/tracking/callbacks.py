@@ -16,6 +16,7 @@ from cg.tracking.mlflow_run import PARENT_RUN_ENV, git_commit
 from cg.tracking.store import open_store
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
+JOB_TAG = "cg.job"  # a multirun job's number, on its run
 
 
 def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) -> None:
@@ -71,11 +72,18 @@ class ParentRunCallback(Callback):
         """End the parent; returns whether any job failed."""
         if self.run_id is None:
             return False
-        client, _ = open_store(config.tracking.uri, config.tracking.experiment)
-        failed = sorted(failed_jobs(client, self.run_id))
+        client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)  # reaps dead jobs' runs
+        failed = sorted({*failed_jobs(client, self.run_id), *self._failed_runs(client, experiment_id)})
         if failed:
             client.set_tag(self.run_id, "cg.failed_jobs", ",".join(map(str, failed)))
         client.set_terminated(self.run_id, "FAILED" if failed or early else "FINISHED")
         os.environ.pop(PARENT_RUN_ENV, None)
         self.run_id = None
         return bool(failed)
+
+    def _failed_runs(self, client: MlflowClient, experiment_id: str) -> set[int]:
+        """The jobs whose run ended FAILED: one that raised, or whose process died (a killed worker or
+        submitit job reports nothing itself; the store's reaping ends its run FAILED)."""
+        query = f"tags.`mlflow.parentRunId` = '{self.run_id}' and attributes.status = 'FAILED'"
+        runs = client.search_runs([experiment_id], query, max_results=5000)
+        return {int(run.data.tags[JOB_TAG]) for run in runs if JOB_TAG in run.data.tags}

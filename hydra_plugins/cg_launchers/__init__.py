@@ -53,9 +53,10 @@ class _Capped:
 
     def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
         self.job_threads = self._threads(len(job_overrides))
-        returns = super().launch(job_overrides, initial_job_idx)
-        self._repeat_errors(range(initial_job_idx, initial_job_idx + len(job_overrides)))
-        return returns
+        try:
+            return super().launch(job_overrides, initial_job_idx)
+        finally:  # a job that died raises here: the others' reasons are still worth saying
+            self._repeat_errors(range(initial_job_idx, initial_job_idx + len(job_overrides)))
 
     def _repeat_errors(self, numbers: range) -> None:
         """Say here why each job of this batch failed (its own stderr went to its log file)."""

@@ -4,6 +4,7 @@ its own, so they share the servers without seeing each other's runs."""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -32,8 +33,14 @@ def pg_server(pg, tmp_path_factory) -> str:
 
 
 @pytest.fixture(scope="session")
-def file_server(tmp_path_factory) -> str:
+def file_store(tmp_path_factory) -> str:
+    """The sqlite file that ``file_server`` serves (a command may write to it directly too)."""
+    return f"sqlite:///{tmp_path_factory.mktemp('file-server') / 'mlflow.db'}"
+
+
+@pytest.fixture(scope="session")
+def file_server(file_store) -> str:
     """A tracking server over a sqlite file; yields its URL."""
-    home = tmp_path_factory.mktemp("file-server")
-    with tracking_server(f"sqlite:///{home / 'mlflow.db'}", home / "artifacts", home / "server.log") as url:
+    home = Path(file_store.removeprefix("sqlite:///")).parent
+    with tracking_server(file_store, home / "artifacts", home / "server.log") as url:
         yield url

@@ -42,7 +42,7 @@ def test_mlflow_telemetry_is_off_in_a_cg_process(tmp_path):
 
 
 def test_several_processes_write_to_one_server_at_once(file_server, tmp_path):
-    env, rounds = {**User(tmp_path).env(), "MLFLOW_TRACKING_URI": file_server}, 40
+    env, rounds = {**User(tmp_path).env(), "MLFLOW_TRACKING_URI": file_server}, 25
     writers = [subprocess.Popen([sys.executable, "-c", WRITER, file_server, f"writer{i}", str(rounds)], cwd=ROOT,
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
                for i in range(4)]

@@ -1,65 +1,111 @@
 """Multiruns through the parallel (joblib) and submitit launchers, and a report, over a tracking server."""
 from __future__ import annotations
 
-from pathlib import Path
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 from joblib import cpu_count
 from mlflow.tracking import MlflowClient
 
-from tests.cli import User, one_line_error
+from tests.cli import ROOT, User
 from tests.services import api
 
 
-def http_user(home: Path, server: str) -> User:
-    class OverHttp(User):
-        def env(self) -> dict[str, str]:
-            return {**super().env(), "MLFLOW_TRACKING_URI": server}
+def test_runs_written_to_the_file_are_served(file_store, file_server, tmp_path):
+    """A multirun written straight to the sqlite file (artifacts beside it) is listed through the server."""
+    user = User(tmp_path)
+    user.run(f"python -m cg.run -m method=baseline encoder=vit,gpt3 tracking.experiment=to_the_file "
+             f"hydra.sweep.dir={tmp_path / 'multirun'}", env={"MLFLOW_TRACKING_URI": file_store})
+    experiment = api(file_server, "experiments/get-by-name?experiment_name=to_the_file", method="GET")["experiment"]
+    runs = api(file_server, "runs/search", {"experiment_ids": [experiment["experiment_id"]]})["runs"]
+    tags = {r["info"]["run_id"]: {t["key"]: t["value"] for t in r["data"]["tags"]} for r in runs}
+    (parent,) = [run for run, tag in tags.items() if tag["cg.role"] == "parent"]
+    jobs = [r for r in runs if tags[r["info"]["run_id"]]["cg.role"] == "job"]
+    assert len(jobs) == 2
+    for job in jobs:
+        assert tags[job["info"]["run_id"]]["mlflow.parentRunId"] == parent and job["info"]["status"] == "FINISHED"
+        params = {p["key"]: p["value"] for p in job["data"]["params"]}
+        metrics = {m["key"]: m["value"] for m in job["data"]["metrics"]}
+        assert params["method"] == "baseline" and params["encoder"] in {"vit", "gpt3"}
+        assert 0 < metrics["test_mAP"] <= 1 and metrics["test_n_objects"] in {269, 110}
+        listed = api(file_server, f"artifacts/list?run_id={job['info']['run_id']}", method="GET")
+        assert "test_per_object.csv" in {f["path"] for f in listed["files"]}
 
-    return OverHttp(home)
 
-
-def test_a_parallel_multirun_and_its_report_entirely_over_http(file_server, tmp_path):
-    user = http_user(tmp_path, file_server)
-    experiment = "over_http"
-    user.run(f"python -m cg.run -m method=baseline,clipgraphs train.epochs=4 train.progress=false train.tsne=false "
-             f"hydra/launcher=parallel tracking.experiment={experiment}")
-    user.run(f"python -m cg.report --experiment {experiment} --out {tmp_path / 'reports'}")
+def test_a_parallel_ablation_then_the_report_entirely_over_http(file_server, tmp_path):
+    """The README's commands (with 10 epochs) and ``MLFLOW_TRACKING_URI`` set to the server (this test alone
+    writes its default experiment): every run, metric and artifact goes through the server, where the report
+    reads them."""
+    user, http = User(tmp_path), {"MLFLOW_TRACKING_URI": file_server}
+    user.run("python -m cg.run -m +ablation=sampling hydra/launcher=parallel train.epochs=10", env=http)
+    user.run("python -m cg.report", env=http)
 
     client = MlflowClient(file_server)
-    found = client.get_experiment_by_name(experiment)
-    assert found.artifact_location.startswith("mlflow-artifacts:")  # artifacts go through the server
-    (parent,) = [r for r in client.search_runs([found.experiment_id]) if r.data.tags["cg.role"] == "parent"]
-    jobs = {r.data.params["method"]: r for r in client.search_runs([found.experiment_id])
-            if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id}
-    assert sorted(jobs) == ["baseline", "clipgraphs"] and parent.info.status == "FINISHED"
-    assert {r.info.status for r in jobs.values()} == {"FINISHED"}
-    history = client.get_metric_history(jobs["clipgraphs"].info.run_id, "train_loss")
-    assert [m.step for m in history] == list(range(1, 5))  # every epoch's batched write arrived
-    for run in jobs.values():  # the per-object table is stored by the server, where the report read it
-        listed = api(file_server, f"artifacts/list?run_id={run.info.run_id}", method="GET")
+    experiment = client.get_experiment_by_name("clipgraphs")
+    assert experiment.artifact_location.startswith("mlflow-artifacts:")  # stored by the server, not here
+    runs = client.search_runs([experiment.experiment_id])
+    (parent,) = [r for r in runs if r.data.tags["cg.role"] == "parent"]
+    jobs = {r.data.params["sampling"]: r for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id}
+    assert sorted(jobs) == ["hard_negative", "object_anchor", "room_anchor"] and len(runs) == 4
+    assert {r.info.status for r in [parent, *jobs.values()]} == {"FINISHED"}
+    for job in jobs.values():
+        steps = [m.step for m in client.get_metric_history(job.info.run_id, "train_loss")]
+        assert sorted(steps) == list(range(1, int(job.data.metrics["epochs_run"]) + 1))  # every batch arrived
+        listed = api(file_server, f"artifacts/list?run_id={job.info.run_id}", method="GET")
         assert "test_per_object.csv" in {f["path"] for f in listed["files"]}
     assert not (tmp_path / "mlruns").exists()
 
-    baselines, unseen = ((tmp_path / "reports" / page).read_text() for page in ("baselines.md", "unseen.md"))
-    assert f"{jobs['baseline'].data.metrics['test_mAP']:.3f}" in baselines
-    assert f"{jobs['clipgraphs'].data.metrics['test_mAP']:.3f}" in unseen
-    assert "hydra/launcher=parallel tracking.experiment=over_http`: parent run, 1 of its runs used here" in unseen
+    page = (user.outputs / "reports" / "ablations.md").read_text()
+    assert "hydra/launcher=parallel train.epochs=10`: parent run, 3 of its runs used here" in page
+    sampling = page.split("## Sampling")[1]
+    for option, run in jobs.items():
+        row = next(line for line in sampling.splitlines() if line.startswith(f"| {option}"))
+        assert f"| {run.data.metrics['test_mAP']:.3f} ± " in row
 
 
 @pytest.mark.parametrize("launcher", ["parallel", "submitit_local"])
-def test_a_failed_job_fails_the_parent_and_leaves_the_others_nested_with_their_share_of_cores(launcher, real_data,
-                                                                                             tmp_path):
-    """Job 0 asks for more negatives than the graph has; job 1 runs. The launcher runs them at once, each
-    on cores // 2 threads; the parent ends FAILED naming job 0, the other job's run is kept under it."""
+def test_failed_and_killed_jobs_fail_the_parent_naming_them_and_the_others_keep_their_runs(launcher, real_data,
+                                                                                         tmp_path):
+    """Jobs 0 and 2 ask for more negatives than the graph has; job 1 trains 3 epochs; job 3 trains until its
+    process is SIGKILLed (as the OOM killer would) after job 1 has finished. Each job runs on its share of
+    the cores and nests under the parent, which ends FAILED naming jobs 0, 2 and 3."""
     user = User(tmp_path)
-    done = user.run("python -m cg.run -m sampling=object_anchor,room_anchor sampling.k=20 train.epochs=3 "
-                    f"train.progress=false train.tsne=false hydra/launcher={launcher}", expect=None)
-    one_line_error(done, "job 0 (sampling=object_anchor sampling.k=20", "expected at most 16")
+    argv = [sys.executable, "-m", "cg.run", "-m", "train.epochs=3,100000000", "sampling=object_anchor,room_anchor",
+            "sampling.k=20", "train.patience=100000000", "train.progress=false", "train.tsne=false",
+            f"hydra/launcher={launcher}"]
+    multirun = subprocess.Popen(argv, cwd=ROOT, env=user.env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True)
+    deadline = time.monotonic() + 600
+    while not (_job(user, 1, "FINISHED") and _job(user, 3, "RUNNING")):
+        assert multirun.poll() is None and time.monotonic() < deadline, multirun.stderr.read()[-3000:]
+        time.sleep(0.5)
+    victim = _job(user, 3, "RUNNING")
+    os.kill(int(user.tags(victim["run_uuid"])["cg.process"].split()[2]), signal.SIGKILL)
+    _, stderr = multirun.communicate(timeout=300)
+
+    assert multirun.returncode != 0  # the launcher's own error (a worker or job that died) ends the command
+    for number in (0, 2):  # each said why, in one line, on the command's stderr
+        (line,) = [line for line in stderr.splitlines() if line.startswith(f"error: job {number} (")]
+        assert "sampling=object_anchor" in line and "sampling.k=20: expected at most 16" in line
     (parent,) = user.runs("name like 'multirun%'")
-    assert parent["status"] == "FAILED" and user.tags(parent["run_uuid"])["cg.failed_jobs"] == "0"
-    (job,) = user.runs("name not like 'multirun%'")
-    tags = user.tags(job["run_uuid"])
-    assert job["status"] == "FINISHED" and user.params(job["run_uuid"])["sampling"] == "room_anchor"
-    assert tags["mlflow.parentRunId"] == parent["run_uuid"]
-    assert tags["cg.threads"] == str(max(cpu_count() // 2, 1))
+    assert parent["status"] == "FAILED" and user.tags(parent["run_uuid"])["cg.failed_jobs"] == "0,2,3"
+    kept, (killed,) = _job(user, 1, "FINISHED"), user.runs(f"run_uuid = '{victim['run_uuid']}'")
+    assert user.params(kept["run_uuid"])["sampling"] == "room_anchor"
+    assert killed["status"] == "FAILED" and user.tags(killed["run_uuid"])["cg.failure"].startswith("process ")
+    for run in (kept, killed):
+        tags = user.tags(run["run_uuid"])
+        assert tags["mlflow.parentRunId"] == parent["run_uuid"]
+        # joblib's 2 workers, or submitit's 4 jobs at once, share the cores
+        assert tags["cg.threads"] == str(max(cpu_count() // (2 if launcher == "parallel" else 4), 1))
+
+
+def _job(user: User, number: int, status: str) -> dict | None:
+    """The run of multirun job ``number`` if it has ``status``."""
+    for run in user.runs(f"status = '{status}' and name not like 'multirun%'"):
+        if user.tags(run["run_uuid"]).get("cg.job") == str(number):
+            return run
+    return None
