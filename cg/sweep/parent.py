@@ -93,7 +93,7 @@ def replace_attr(storage: RDBStorage, study_name: str, key: str, expected: str |
             else:  # the row's lock orders concurrent updates; the later one finds the value changed
                 connection.execute(table.update().where(row & (table.c.value_json == json.dumps(expected)))
                                    .values(value_json=json.dumps(value)))
-    except IntegrityError:
+    except IntegrityError:  # another process inserted its value first
         pass
     with storage.engine.connect() as connection:
         return json.loads(connection.execute(select(table.c.value_json).where(row)).scalar_one())
