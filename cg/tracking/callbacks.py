@@ -7,6 +7,7 @@ import sys
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
+from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
@@ -15,6 +16,7 @@ from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit
 from cg.tracking.store import open_store
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
+JOB_TAG = "cg.job"  # a multirun job's number, on its run
 
 
 def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) -> None:
@@ -40,6 +42,12 @@ def jobs_table(client, experiment_id: str, parent: str) -> str:
         shown = f"{value:.4f}" if value is not None else "-"
         lines.append(f"{run.info.run_name or '':<{width}}  {run.info.status:<8}  {shown:>8}  {run.info.run_id}")
     return "\n".join([*lines, f"{len(jobs)} jobs under the parent run {parent}"])
+
+
+def failed_jobs(client: MlflowClient, parent: str) -> dict[int, str]:
+    """``job number -> line`` of the failed jobs recorded on the multirun's ``parent`` run so far."""
+    tags = client.get_run(parent).data.tags
+    return {int(k.removeprefix(FAILED_JOB_TAG)): v for k, v in tags.items() if k.startswith(FAILED_JOB_TAG)}
 
 
 class ParentRunCallback(Callback):
@@ -78,10 +86,10 @@ class ParentRunCallback(Callback):
         """End the parent; returns whether any job failed."""
         if self.run_id is None:
             return False
-        client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
-        failed = sorted(k for k in client.get_run(self.run_id).data.tags if k.startswith(FAILED_JOB_TAG))
+        client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)  # reaps dead jobs' runs
+        failed = sorted({*failed_jobs(client, self.run_id), *self._failed_runs(client, experiment_id)})
         if failed:
-            client.set_tag(self.run_id, "cg.failed_jobs", ",".join(k.removeprefix(FAILED_JOB_TAG) for k in failed))
+            client.set_tag(self.run_id, "cg.failed_jobs", ",".join(map(str, failed)))
         client.set_terminated(self.run_id, "FAILED" if failed or early else "FINISHED")
         if not early:
             print(jobs_table(client, experiment_id, self.run_id))
@@ -89,3 +97,10 @@ class ParentRunCallback(Callback):
         os.environ.pop(COMMIT_ENV, None)
         self.run_id = None
         return bool(failed)
+
+    def _failed_runs(self, client: MlflowClient, experiment_id: str) -> set[int]:
+        """The jobs whose run ended FAILED: one that raised, or whose process died (a killed worker or
+        submitit job reports nothing itself; the store's reaping ends its run FAILED)."""
+        query = f"tags.`mlflow.parentRunId` = '{self.run_id}' and attributes.status = 'FAILED'"
+        runs = client.search_runs([experiment_id], query, max_results=5000)
+        return {int(run.data.tags[JOB_TAG]) for run in runs if JOB_TAG in run.data.tags}

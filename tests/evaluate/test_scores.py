@@ -40,7 +40,7 @@ def test_an_evaluation_holds_every_table():
     np.testing.assert_allclose(table["hit1"], [1.0, 0.5, 1 / 3])
     np.testing.assert_allclose(table["hit3"], [1.0, 1.0, 1.0])
     np.testing.assert_allclose(table["rr"], [1.0, 0.75, (1 + 1 / 2 + 1 / 3) / 3])
-    assert result.ranked == "cup: kitchen, bath, lobby\npan: bath, kitchen, lobby\ntowel: bath, kitchen, lobby\n"
+    assert result.ranked == "cup: [kitchen], bath, lobby\npan: bath, [kitchen], lobby\ntowel: [bath], kitchen, lobby\n"
     assert result.confusion.loc["kitchen"].tolist() == [1, 1, 0] and result.confusion.loc["bath"].tolist() == [1, 0, 0]
     assert list(result.confusion.columns) == rooms and result.notes == ["a note"]
     metrics = result.metrics
