@@ -49,12 +49,12 @@ PHASES = [
     (2, "MLflow: flush metrics", "cg.tracking.mlflow_run", "Tracker.flush"),
     (2, "MLflow: end the run", "mlflow.tracking.client", "MlflowClient.set_terminated"),
     (2, "features + split", "cg.train.pipeline", "setup"),
-    (2, "graph", "cg.train.pipeline", "make_graph"),
+    (2, "graph", "cg.train.trainer", "make_graph"),
     (2, "annotation agreement", "cg.train.pipeline", "annotation_agreement"),
-    (2, "model", "cg.train.pipeline", "make_model"),
-    (2, "fit", "cg.train.pipeline", "fit"),
+    (2, "model", "cg.train.trainer", "make_model"),
+    (2, "fit", "cg.train.trainer", "fit"),
     (3, "training steps", "cg.train.loop", "train_step"),
-    (3, "validation (and the test queries)", "cg.train.pipeline", "affinities"),
+    (3, "validation (and the test queries)", "cg.train.trainer", "affinities"),
     (2, "checkpoint, predictor, affinities", "cg.train.pipeline", "log_training_artifacts"),
 ]
 

@@ -70,7 +70,7 @@ CASES = [
     (["sampling.k=10000"], "sampling.k=10000: expected at most 85, the training nodes outside room"),
     (["sampling=object_anchor", "sampling.k=17"], "sampling.k=17: expected at most 16 negative rooms"),
     (["edges.negative_weights=error"], "edges.negative_weights=error: the graph has 3516 negative edge weights"),
-    (["arch=nope"], "Could not find 'arch/nope' Available options in 'arch': convnext rn50 vit"),
+    (["arch=nope"], "Could not find 'arch/nope' Available options in 'arch': convnext ensemble_concat ensemble_mean rn50 vit"),
     (["sampling.kk=3"], "Could not override 'sampling.kk'"),
     (["+sampling.kk=3"], "sampling.kk: not a key of this config group"),
 ]
@@ -99,7 +99,7 @@ def test_an_internal_error_keeps_its_traceback(shell, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("a bug of ours")
 
-    monkeypatch.setattr("cg.train.pipeline.build_graph", broken)
+    monkeypatch.setattr("cg.train.trainer.build_graph", broken)
     GlobalHydra.instance().clear()
     monkeypatch.setattr(sys, "argv", ["cg/run.py", "train.epochs=3"])
     with pytest.raises(RuntimeError, match="a bug of ours"):  # not turned into a one-line exit 2

@@ -8,6 +8,7 @@ from cg.report.defaults import ablation_grids, options
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import lines_png
+from cg.report.recipes import consistent, departures, recipe
 from cg.report.runs import mean_std, per_seed, select
 
 AXES = [  # (title, the param that varies)
@@ -24,9 +25,14 @@ def numeric(defaults: dict, axis: str) -> bool:
     return isinstance(defaults[axis], (int, float)) and not isinstance(defaults[axis], bool)
 
 
+def at_choices(runs: pd.DataFrame, defaults: dict, axis: str) -> pd.DataFrame:
+    """The runs with the paper's group choices, T and K, ``axis`` aside (whatever else they set)."""
+    return select(runs, **{k: v for k, v in defaults.items() if k != axis})
+
+
 def value_runs(runs: pd.DataFrame, defaults: dict, axis: str) -> dict[str, pd.DataFrame]:
     """``{option: newest run per seed}`` of the runs that differ from the paper setting in ``axis`` alone."""
-    others = select(runs, **{k: v for k, v in defaults.items() if k != axis})
+    others = consistent(at_choices(runs, defaults, axis), recipe(()), free=(axis,))  # every other key too
     column = f"params.{axis}"
     if others.empty or column not in others:
         return {}
@@ -93,10 +99,24 @@ def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFra
     cells = value_runs(inputs.runs, defaults, axis)
     wanted, grid = candidates(defaults, axis)
     body = table(rows_of(cells, default)) if cells else "_No runs at the paper setting._\n"
+    body += other_configurations(inputs.runs, defaults, axis)
     figures = figure_of(title, axis, cells) if cells and numeric(defaults, axis) else {}
     body += "".join(f"\n![{title}: mAP against {axis}]({name})\n" for name in figures)
     return (f"## {title} (`{axis}`)\n\n{body}", list(cells.values()), missing_of(title, axis, cells, wanted, grid),
             figures)
+
+
+def other_configurations(runs: pd.DataFrame, defaults: dict, axis: str) -> str:
+    """A line on the runs with the axis's other choices at the paper's that changed something else (a
+    debugging run's ``train.epochs``): left out of the table, said here with an example difference."""
+    close = at_choices(runs, defaults, axis)
+    left = close.drop(consistent(close, recipe(()), free=(axis,)).index)
+    if left.empty:
+        return ""
+    example = departures(left.iloc[-1], recipe(()), free=(axis,))[:3]
+    runs_of = f"{len(left)} run{'s' if len(left) != 1 else ''}"
+    return (f"\n{runs_of} with the paper's other choices ran another configuration and are left out "
+            f"(the newest: {', '.join(example)}).\n")
 
 
 def setting(defaults: dict) -> str:

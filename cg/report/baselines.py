@@ -8,6 +8,7 @@ from mlflow.exceptions import MlflowException
 from cg.evaluate.metrics import TIE_POLICIES
 from cg.report.markdown import comparison_row, fmt, metric_row, table
 from cg.report.page import Inputs, Page, used_runs
+from cg.report.recipes import consistent, recipe
 from cg.report.runs import latest, mean_std, per_seed, select
 
 TABLE1 = [("ConvNeXt", "convnext"), ("ViT", "vit"), ("RN50", "rn50"), ("RoBERTa", "roberta"), ("GloVe", "glove")]
@@ -19,7 +20,8 @@ TABLE1_COMMAND = "python -m cg.run -m method=baseline encoder=vit,rn50,convnext,
 
 def encoder_runs(runs: pd.DataFrame, encoder: str) -> pd.DataFrame:
     """The newest baseline run of each seed for one encoder (baselines are deterministic: usually one)."""
-    return per_seed(select(runs, method="baseline", encoder=encoder))
+    cell = recipe(("method=baseline", f"encoder={encoder}"))
+    return per_seed(consistent(select(runs, method="baseline", encoder=encoder), cell))
 
 
 def best_encoder(runs: pd.DataFrame, encoders=tuple(enc for _, enc in TABLE1)) -> str | None:

@@ -71,16 +71,44 @@ def matching(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> pd
     ``loss.*``) aside; a param the recipe has and a run lacks, or the other way round, is a difference."""
     if runs.empty:
         return runs
-    is_free = lambda key: any(key == g or key.startswith(g + ".") for g in free)  # noqa: E731
     mask = pd.Series(True, index=runs.index)
     for key, value in cell.params.items():
-        if not is_free(key):
+        if not _free(key, free):
             column = f"params.{key}"
             mask &= runs[column].eq(value) if column in runs else False
     for column in compared(runs, cell):
-        if column[7:] not in cell.params and not is_free(column[7:]):
+        if column[7:] not in cell.params and not _free(column[7:], free):
             mask &= runs[column].isna()
     return runs[mask]
+
+
+def consistent(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> pd.DataFrame:
+    """The runs that log no value other than ``cell``'s for any of its params (``free`` groups aside, as in
+    :func:`matching`): a param a run did not log is not held against it (synthetic or older runs log
+    fewer), but a debugging run's ``train.epochs=20`` is."""
+    if runs.empty:
+        return runs
+    mask = pd.Series(True, index=runs.index)
+    for key, value in cell.params.items():
+        column = f"params.{key}"
+        if column in runs and not _free(key, free):
+            mask &= runs[column].isna() | runs[column].astype(str).eq(value)
+    return runs[mask]
+
+
+def departures(run: pd.Series, cell: Recipe, free: tuple[str, ...] = ()) -> list[str]:
+    """``key=value (recipe: other)`` for the params ``run`` logged that :func:`consistent` holds against it."""
+    found = []
+    for key, value in sorted(cell.params.items()):
+        theirs = run.get(f"params.{key}")
+        if not _free(key, free) and theirs is not None and not pd.isna(theirs) and str(theirs) != value:
+            found.append(f"`{key}={theirs}` (recipe: {value})")
+    return found
+
+
+def _free(key: str, free: tuple[str, ...]) -> bool:
+    """Whether ``key`` is under one of the ``free`` groups (``"loss"`` frees ``loss`` and ``loss.*``)."""
+    return any(key == g or key.startswith(g + ".") for g in free)
 
 
 def differences(run: pd.Series, cell: Recipe) -> list[str]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from cg.report.per_object import mean_ap
+from cg.report.recipes import consistent, recipe
 from cg.report.runs import config_key, per_seed, select
 from cg.report.stats import PairedTest, paired_test
 
@@ -80,6 +81,10 @@ def _matching(runs: pd.DataFrame, defaults: dict, system: System, arch: str, fol
     if system.params.get("method") == "clipgraphs" and not system.experiment:
         wanted.update({k: v for k, v in defaults.items() if k not in wanted})  # the paper setting otherwise
     found = select(runs, **wanted)
+    nested = [f"protocol.split.folds={FOLDS}"] if folds == FOLDS else []
+    # the whole config of the row's command, so a debugging run of the same choices stays out
+    found = consistent(found, recipe((*system.overrides(arch).split(), *nested)),
+                       free=("protocol.split.fold", "protocol.split.seed"))
     if not system.experiment and "params.experiment" in found:
         found = found[found["params.experiment"].isna()]  # an experiment file changes other settings
     return found

@@ -86,7 +86,7 @@ def test_annotation_scores_follow_the_objects_order(real_data):
     names = [notes.objects[7], notes.objects[3]]
     got_pos, got_neg = annotation_scores(names, None)
     np.testing.assert_array_equal(got_pos, pos[[7, 3]])
-    np.testing.assert_array_equal(got_neg, neg[[7, 3]])
+    np.testing.assert_allclose(got_neg, neg[[7, 3]], rtol=1e-12, atol=0)  # summed over these objects alone
     filtered, _ = annotation_scores(names, 0.8)
     assert (filtered <= got_pos).all() and (filtered != got_pos).any()
 

@@ -72,6 +72,11 @@ def fill(client, exp):
     # rn50 has the better test mAP but the worse val mAP: Table V's text row must pick vit (chosen on val)
     log_run(client, exp, {**PAPER, "arch": "rn50", "seed": "0"}, {"best_val_mAP": 0.3}, (TEST_OBJECTS, [1.0] * 6))
     log_run(client, exp, {**PAPER, "method": "zero_shot", "seed": "0"}, {}, (TEST_OBJECTS, ZERO_VIT))
+    # the newest run at the paper's choices is a short debugging run: no paper cell or default row may take it
+    log_run(client, exp, {**PAPER, "train.epochs": "20", "seed": "0"}, {"best_val_mAP": 0.99, "test_hit1": 0.0},
+            (TEST_OBJECTS, [0.01] * 6))
+    log_run(client, exp, {"method": "baseline", "encoder": "rn50", "seed": "0", "evaluate.ties": "optimistic"},
+            {"test_hit1": 1.0}, (OBJECTS, [0.99] * 8))
     loss = parent(client, exp, "python -m cg.run -m +ablation=loss")
     for seed, value in enumerate([0.3, 0.5]):
         log_run(client, exp, {**PAPER, "loss": "infonce", "seed": str(seed)},
@@ -148,6 +153,8 @@ def test_ablation_rows(reports):
     assert cells(loss, "infonce") == ["infonce", "0.400 ± 0.141 (n=2)", f"{0.4 - np.mean(seeds):+.3f}",
                                       "0.200 ± 0.071 (n=2)", "0.400 ± 0.141 (n=2)"]
     assert cells(loss, "clipgraphs (default)")[1] == f"{np.mean(seeds):.3f} ± {np.std(seeds, ddof=1):.3f} (n=3)"
+    assert "1 run with the paper's other choices ran another configuration and are left out (the newest: " \
+        "`train.epochs=20` (recipe: 300)" in loss  # the debugging run, named and kept out of the default row
     k = page.split("## K")[1].split("##")[0]
     assert [c[0] for c in (cells(k, "10"), cells(k, "32"))] == ["10 (default)", "32"]
     assert cells(k, "32")[1] == "0.800"  # one seed: its value, no ± 0.000 (n=1)

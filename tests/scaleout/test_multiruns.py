@@ -59,12 +59,11 @@ def test_a_parallel_ablation_then_the_report_entirely_over_http(file_server, tmp
         assert "test_per_object.csv" in {f["path"] for f in listed["files"]}
     assert not (tmp_path / "mlruns").exists()
 
-    page = (user.outputs / "reports" / "ablations.md").read_text()
-    assert "hydra/launcher=parallel train.epochs=10`: parent run, 3 of its runs used here" in page
-    sampling = page.split("## Sampling")[1]
-    for option, run in jobs.items():
-        row = next(line for line in sampling.splitlines() if line.startswith(f"| {option}"))
-        assert f"| {run.data.metrics['test_mAP']:.3f} ± " in row
+    # 10 epochs are another configuration than the paper's 300: read over HTTP, named, kept out of the table
+    sampling = (user.outputs / "reports" / "ablations.md").read_text().split("## Sampling")[1].split("## ")[0]
+    assert "_No runs at the paper setting._" in sampling
+    assert "3 runs with the paper's other choices ran another configuration and are left out" in sampling
+    assert "`train.epochs=10` (recipe: 300)" in sampling
 
 
 @pytest.mark.parametrize("launcher", ["parallel", "submitit_local"])

@@ -65,9 +65,11 @@ def test_a_sweep_feeds_the_pruner_nests_its_runs_and_prints_the_best_config_last
 def test_a_pruned_trial_ends_killed_at_the_report_that_pruned_it(real_data, tracking_uri, tiny_spec, options):
     """A pruner that prunes every value below 1.1 stops the trial at its first report (epoch 0), whatever it learns."""
     spec = load_spec(tiny_spec)
+    options.directory.mkdir(parents=True, exist_ok=True)
+    storage = optuna.storages.RDBStorage(f"sqlite:///{options.directory / 'optuna.db'}")
     study = optuna.create_study(study_name="always", direction="maximize", sampler=optuna.samplers.RandomSampler(seed=0),
-                                pruner=optuna.pruners.ThresholdPruner(lower=1.1))
-    parent = Tracking.open(tracking_uri, "clipgraphs").parent_run(study, spec, "test")
+                                pruner=optuna.pruners.ThresholdPruner(lower=1.1), storage=storage)
+    parent = Tracking.open(tracking_uri, "clipgraphs").parent_run(study, storage, spec, "test")
     study.optimize(Objective(spec, spec.overrides, parent, options.directory, 1), n_trials=1)
     (trial,) = study.trials
     assert trial.state == TrialState.PRUNED and list(trial.intermediate_values) == [0]
@@ -87,7 +89,9 @@ def test_a_killed_study_resumes_to_the_full_count_without_duplicates(real_data, 
     worker.send_signal(signal.SIGKILL)
     worker.wait(timeout=30)
     (killed,) = [n for n, s, _ in trial_states(options.directory) if s == "RUNNING"]
-    assert {r.info.status for r in sweep_runs(tracking_uri, "tiny")[1] if r.data.tags["sweep.trial"] == str(killed)} == {"RUNNING"}
+    # RUNNING; KILLED when the signal landed between a prune (the run ended) and Optuna's record of it
+    assert {r.info.status for r in sweep_runs(tracking_uri, "tiny")[1] if r.data.tags["sweep.trial"] == str(killed)} \
+        in ({"RUNNING"}, {"KILLED"})
 
     done_before = _counted(options)
     result = run_study(load_spec(tiny_spec), dataclasses.replace(options, n_trials=done_before + 2), out=lambda _: None)

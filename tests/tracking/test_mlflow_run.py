@@ -34,7 +34,7 @@ def test_baseline_run_logs_params_metrics_artifacts(real_data, data_mirror, trac
     obj, rooms = ranked[0].split(": ")
     objects, room_rows = reference.embeddings(data_mirror, "clip_ViT-H_14")
     order = np.argsort(-reference.cosine(objects[:1], room_rows)[0], kind="stable")
-    assert obj == "action_figure" and rooms.split(", ") == [reference.rooms(data_mirror)[i] for i in order]
+    assert obj == "action_figure" and [r.strip("[]") for r in rooms.split(", ")] == [reference.rooms(data_mirror)[i] for i in order]
 
 
 def test_a_failing_job_marks_its_run_failed(tracking_uri, tmp_path):

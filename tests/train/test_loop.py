@@ -42,7 +42,7 @@ def fit_scripted(graph, scores, **train):
     start = copy.deepcopy(model.state_dict())
     sampler = RoomAnchorSampler(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room,
                                 graph.pos_weight, k=4, batch_size=8)
-    cfg = OmegaConf.create({"epochs": 6, "eval_every": 1, "patience": 100, "progress": False, **train})
+    cfg = OmegaConf.create({"epochs": 6, "eval_every": 1, "patience": 100, "progress": False, "precision": "fp32", **train})
     script, logged = Script(scores), []
     result = fit(model, graph, sampler, lambda *a: clipgraphs_loss(*a, temperature=0.1),
                  torch.optim.Adam(model.parameters(), lr=0.05), cfg, script, lambda v, step: logged.append((step, v)),
@@ -61,7 +61,7 @@ def test_the_model_ends_with_its_best_validation_weights_not_its_last(parts):
     assert not same(model.state_dict(), script.states[-1]) and not same(script.states[2], script.states[4])
     assert [step for step, _ in logged] == list(range(7))
     assert logged[0] == (0, {"val_mAP": 0.2}) and logged[3][1]["val_mAP"] == 0.3 and "train_loss" in logged[3][1]
-    assert [h["epoch"] for h in result.history] == list(range(1, 7))
+    assert [h["epoch"] for h in result.history] == list(range(7))  # the untrained network's evaluation first
 
 
 def test_the_untrained_network_is_kept_when_no_epoch_beats_it(parts):
@@ -86,7 +86,7 @@ def test_validation_every_k_epochs_and_at_the_last(parts):
     _, _, script, result, logged = fit_scripted(parts, [0.1, 0.2, 0.3, 0.4], epochs=7, eval_every=3)
     validated = [step for step, values in logged if "val_mAP" in values]
     assert validated == [0, 3, 6, 7] and len(script.states) == 4
-    assert [h["epoch"] for h in result.history if "val_mAP" in h] == [3, 6, 7]
+    assert [h["epoch"] for h in result.history if "val_mAP" in h] == [0, 3, 6, 7]
     assert result.best_epoch == 7 and result.epochs_run == 7
 
 

@@ -81,7 +81,7 @@ def test_each_axis_switches_from_the_command_line(override, default_run, real_da
     default_losses, default_metrics = default_run
     changed = losses != default_losses or any(metrics[k] != default_metrics[k] for k in ("test_mAP", "best_val_mAP"))
     assert changed, f"{override} ran exactly as the default configuration"
-    splits = [metrics[f"split_{s}"] for s in ("train", "val", "test")]
+    splits = [int(found.data.tags[f"cg.split.{s}"]) for s in ("train", "val", "test")]
     assert sum(splits) == 269 and metrics["test_n_objects"] == splits[2]
     # Housekeep's split, or folds 0 (test) and 1 (val) of 5 over 269 objects: sizes 54, 54, 54, 54, 53
     assert splits == ([161, 54, 54] if key == "protocol.split.folds" else [110, 27, 132])

@@ -46,8 +46,10 @@ def test_k_folds_partition_objects_and_never_leak():
 
 
 def test_fold_values_are_checked():
-    for folds, fold in ((2, 0), (11, 0), (5, -1), (5, 5)):
-        with pytest.raises(ValueError, match=f"folds={folds}, fold={fold}: expected 3 <= folds <= 10"):
+    for folds, fold, message in ((2, 0, r"folds=2: expected an integer >= 3"),
+                                 (11, 0, r"folds=11: expected at most one fold per object"),
+                                 (5, -1, r"fold=-1: expected 0 <= fold < folds=5"), (5, 5, r"fold=5: expected 0 <= fold < folds=5")):
+        with pytest.raises(ValueError, match=message):
             UnseenObjects(folds=folds, fold=fold)(features(10, 1))
     for folds, fold, sizes in ((3, 0, (3, 4, 3)), (10, 9, (8, 1, 1)), (5, 4, (6, 2, 2))):  # the limits are valid
         split = UnseenObjects(folds=folds, fold=fold)(features(10, 1))
