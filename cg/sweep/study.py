@@ -132,7 +132,13 @@ def _optimize(study: Study, objective: Objective, n_trials: int, progress: _Prog
             time.sleep(poll)
             continue
         waiting = False
-        study.optimize(objective, n_trials=1, catch=(FloatingPointError, Surplus), callbacks=[progress])
+        try:
+            study.optimize(objective, n_trials=1, catch=(FloatingPointError, Surplus), callbacks=[progress])
+        except ValueError as error:  # Optuna's words when a worker failed this live trial as stale (a late
+            if "Cannot tell a FAIL trial" not in str(error):  # heartbeat on a loaded machine): it is retried
+                raise
+            out("a trial of this worker was failed as stale by another (its heartbeat came late); going on")
+            continue
         last = progress.last
         failed = failed + 1 if last.state == TrialState.FAIL and not last.user_attrs.get("sweep.surplus") else 0
         if failed >= MAX_FAILED_IN_A_ROW:

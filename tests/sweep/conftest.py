@@ -21,7 +21,7 @@ objective: best_val_mAP
 n_trials: {n_trials}
 sampler: {{name: random, seed: 0}}
 pruner: {{name: median, n_startup_trials: 1, n_warmup_steps: 0}}
-heartbeat: {{interval: 1, grace_period: 2}}
+heartbeat: {{interval: 1, grace_period: 6}}  # a loaded machine delays beats by seconds
 params:
   loss.temperature: {{type: float, low: 0.01, high: 50.0, log: true}}
   sampling.k: {{type: int, low: 1, high: 16}}

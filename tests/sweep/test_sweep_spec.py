@@ -55,7 +55,7 @@ def test_a_categorical_parameter_and_a_step_load(tmp_path):
     ("n_startup_trials: 1, n_warmup_steps: 0", "patience: 3", "pruner.patience: unknown key"),
     ("overrides: [", "overrides: [loss.temperature=0.2, ", "searched parameter cannot also be fixed"),
     ("overrides: [", "overrides: ['seed=0,1', ", "a fixed override sets one value"),
-    ("interval: 1, grace_period: 2", "interval: 2, grace_period: 2", "heartbeat.grace_period: expected more"),
+    ("interval: 1, grace_period: 6", "interval: 6, grace_period: 6", "heartbeat.grace_period: expected more"),
 ])
 def test_a_bad_file_names_the_field_and_the_value(tmp_path, old, new, message):
     path = write(tmp_path, tiny_with(old, new))

@@ -13,6 +13,7 @@ from optuna.trial import TrialState
 from cg.sweep import load_spec, run_study
 from cg.sweep.__main__ import main
 from cg.sweep.parent import Tracking
+from cg.sweep.study import _optimize, _Progress
 from cg.sweep.trial import Objective
 from tests.conftest import compose_config
 from tests.sweep.conftest import counted_runs, start_worker, sweep_runs, trial_states, wait_for
@@ -128,3 +129,21 @@ def test_two_workers_share_one_study_without_losing_or_repeating_a_trial(real_da
 
 def _counted(options) -> int:
     return sum(s in COUNTED for _, s, _ in trial_states(options.directory))
+
+
+def test_a_live_trial_failed_as_stale_by_another_worker_does_not_stop_this_one(tiny_spec, tmp_path):
+    """Another worker's heartbeat check may fail a trial that is still running here (its beat came late):
+    this worker's next report or tell then finds it FAIL; it says so and goes on to the study's count."""
+    storage = optuna.storages.RDBStorage(f"sqlite:///{tmp_path / 'optuna.db'}")
+    study = optuna.create_study(study_name="stale", direction="maximize", storage=storage)
+    lines = []
+
+    def objective(trial):
+        if trial.number == 0:  # what the other worker's fail_stale_trials does to it
+            storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)
+            trial.report(0.5, 0)
+        return 0.7
+
+    _optimize(study, objective, 1, _Progress(load_spec(tiny_spec), 1, lines.append), 1, lines.append)
+    assert [t.state for t in study.trials] == [TrialState.FAIL, TrialState.COMPLETE]
+    assert any("failed as stale by another" in line for line in lines)
