@@ -25,14 +25,17 @@ def numeric(defaults: dict, axis: str) -> bool:
     return isinstance(defaults[axis], (int, float)) and not isinstance(defaults[axis], bool)
 
 
-def at_choices(runs: pd.DataFrame, defaults: dict, axis: str) -> pd.DataFrame:
-    """The runs with the paper's group choices, T and K, ``axis`` aside (whatever else they set)."""
-    return select(runs, **{k: v for k, v in defaults.items() if k != axis})
+def split_by_recipe(runs: pd.DataFrame, defaults: dict, axis: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(the runs at the paper setting in every key but ``axis``, the runs with the paper's group choices,
+    T and K, ``axis`` aside, that changed something else: a debugging run's ``train.epochs``)."""
+    close = select(runs, **{k: v for k, v in defaults.items() if k != axis})
+    kept = consistent(close, recipe(()), free=(axis,))
+    return kept, close.drop(kept.index)
 
 
-def value_runs(runs: pd.DataFrame, defaults: dict, axis: str) -> dict[str, pd.DataFrame]:
-    """``{option: newest run per seed}`` of the runs that differ from the paper setting in ``axis`` alone."""
-    others = consistent(at_choices(runs, defaults, axis), recipe(()), free=(axis,))  # every other key too
+def value_runs(others: pd.DataFrame, defaults: dict, axis: str) -> dict[str, pd.DataFrame]:
+    """``{option: newest run per seed}`` of ``others``, the runs that differ from the paper setting in
+    ``axis`` alone."""
     column = f"params.{axis}"
     if others.empty or column not in others:
         return {}
@@ -96,21 +99,19 @@ def figure_of(title: str, axis: str, cells: dict[str, pd.DataFrame]) -> dict[str
 def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFrame], list[str], dict[str, bytes]]:
     defaults = inputs.defaults
     default = f"{defaults[axis]:g}" if numeric(defaults, axis) else str(defaults[axis])
-    cells = value_runs(inputs.runs, defaults, axis)
+    kept, left = split_by_recipe(inputs.runs, defaults, axis)
+    cells = value_runs(kept, defaults, axis)
     wanted, grid = candidates(defaults, axis)
     body = table(rows_of(cells, default)) if cells else "_No runs at the paper setting._\n"
-    body += other_configurations(inputs.runs, defaults, axis)
+    body += other_configurations(left, axis)
     figures = figure_of(title, axis, cells) if cells and numeric(defaults, axis) else {}
     body += "".join(f"\n![{title}: mAP against {axis}]({name})\n" for name in figures)
     return (f"## {title} (`{axis}`)\n\n{body}", list(cells.values()), missing_of(title, axis, cells, wanted, grid),
             figures)
 
 
-def other_configurations(runs: pd.DataFrame, defaults: dict, axis: str) -> str:
-    """A line on the runs with the axis's other choices at the paper's that changed something else (a
-    debugging run's ``train.epochs``): left out of the table, said here with an example difference."""
-    close = at_choices(runs, defaults, axis)
-    left = close.drop(consistent(close, recipe(()), free=(axis,)).index)
+def other_configurations(left: pd.DataFrame, axis: str) -> str:
+    """A line on the runs ``left`` out of an axis's table for changing something else, with an example."""
     if left.empty:
         return ""
     example = departures(left.iloc[-1], recipe(()), free=(axis,))[:3]

@@ -68,18 +68,15 @@ def compared(runs: pd.DataFrame, cell: Recipe) -> list[str]:
 
 def matching(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> pd.DataFrame:
     """The runs whose params equal ``cell``'s, keys under a ``free`` group (``"loss"`` frees ``loss`` and
-    ``loss.*``) aside; a param the recipe has and a run lacks, or the other way round, is a difference."""
-    if runs.empty:
-        return runs
-    mask = pd.Series(True, index=runs.index)
-    for key, value in cell.params.items():
-        if not _free(key, free):
-            column = f"params.{key}"
-            mask &= runs[column].eq(value) if column in runs else False
-    for column in compared(runs, cell):
+    ``loss.*``) aside; a param the recipe has and a run lacks, or the other way round, is a difference:
+    :func:`consistent` with every param present."""
+    found = consistent(runs, cell, free)
+    for column in [f"params.{key}" for key in cell.params if not _free(key, free)]:
+        found = found[found[column].notna()] if column in found else found.iloc[0:0]
+    for column in compared(found, cell):
         if column[7:] not in cell.params and not _free(column[7:], free):
-            mask &= runs[column].isna()
-    return runs[mask]
+            found = found[found[column].isna()]
+    return found
 
 
 def consistent(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> pd.DataFrame:
