@@ -10,6 +10,7 @@ from cg.report.defaults import grid_axes
 from cg.report.markdown import fmt, fmt_mean_std, table
 from cg.report.page import Inputs
 from cg.report.plots import heatmaps_png
+from cg.report.recipes import consistent, recipe
 from cg.report.runs import ParentRun, mean_std, select
 
 FULL = "full"
@@ -53,13 +54,18 @@ def heatmaps(runs: pd.DataFrame, axes: list[str]) -> dict[str, bytes]:
     return {"ablation_full_grid.png": heatmaps_png(panels, "The full grid, averaged over the other axes")}
 
 
+def grid_runs(runs: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    """The ``+ablation=full`` runs that ran the grid's recipe: free in its axes, the paper's everywhere else."""
+    return consistent(select(runs, ablation=FULL), recipe((f"+ablation={FULL}",)), free=tuple(axes))
+
+
 def full_grid_section(inputs: Inputs) -> tuple[str, pd.DataFrame, dict[str, bytes]]:
     """Per-axis means over the ``+ablation=full`` runs, heatmaps of axis pairs, and the grid's best
     configuration by val mAP."""
-    runs = select(inputs.runs, ablation=FULL)
+    axes = grid_axes(FULL)
+    runs = grid_runs(inputs.runs, axes)
     if runs.empty:
         return "", runs, {}
-    axes = grid_axes(FULL)
     parts = [f"## The full grid (`+ablation={FULL}`): {len(runs)} runs\n\n"
              "Each row averages the grid's runs with that option over every combination of the other axes "
              f"({' x '.join(f'`{a}`' for a in axes)}), so it shows an option's effect across settings, not at "

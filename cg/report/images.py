@@ -6,6 +6,7 @@ import pandas as pd
 from cg.report.defaults import NUMBERS
 from cg.report.markdown import comparison_row, table
 from cg.report.page import Inputs, Page, used_runs
+from cg.report.recipes import consistent, recipe
 from cg.report.runs import per_seed, select
 
 ARCHS = [("ConvNeXt", "convnext"), ("ViT", "vit"), ("RN50", "rn50")]
@@ -22,14 +23,16 @@ COMMANDS = {  # the README's commands that fill each table
 
 
 def image_runs(runs: pd.DataFrame, defaults: dict, method: str, inference: str, arch: str) -> pd.DataFrame:
-    """The newest run of each seed for one cell; CLIPGraphs cells keep the paper's choice in every other group.
+    """The newest run of each seed for one cell, among the runs of the cell's README command; CLIPGraphs cells
+    keep the paper's choice in every other group.
 
     T and K are not held: no ablation varies them on images, and small image sets need a smaller K.
     """
     setting = {"method": method, "features": "images", "protocol": "seen", "inference": inference, "arch": arch}
     if method == "clipgraphs":
         setting = {**{k: v for k, v in defaults.items() if k not in NUMBERS}, **setting}
-    return per_seed(select(runs, **setting))
+    cell = recipe(tuple(f"{k}={v}" for k, v in setting.items()))
+    return per_seed(consistent(select(runs, **setting), cell, free=NUMBERS))
 
 
 def synthetic(runs: pd.DataFrame) -> bool:

@@ -87,6 +87,13 @@ def fill(client, exp):
         log_run(client, exp, {**PAPER, "edges": "binary", "loss": loss_name, "model": model, "seed": "0", "ablation": "full"},
                 {"test_mAP": test, "best_val_mAP": val}, tags={"mlflow.parentRunId": full})
     client.set_terminated(full, "FINISHED", end_time=client.get_run(full).info.start_time + 120_000)
+    # a grid cell rerun with fewer epochs: the best val mAP of all, but not the grid's recipe
+    log_run(client, exp, {**PAPER, "edges": "binary", "loss": "triplet", "model": "gcn", "seed": "1", "ablation": "full",
+                          "train.epochs": "10"}, {"test_mAP": 0.05, "best_val_mAP": 0.95})
+    # Table II's ConvNeXt cell, then a newer run with another tie policy that must not replace it
+    image = {"method": "zero_shot", "arch": "convnext", "features": "images", "protocol": "seen", "inference": "nodes"}
+    log_run(client, exp, {**image, "seed": "0"}, {}, (TEST_OBJECTS, [0.6] * 6))
+    log_run(client, exp, {**image, "seed": "0", "evaluate.ties": "pessimistic"}, {}, (TEST_OBJECTS, [0.1] * 6))
     study = parent(client, exp, "python -m cg.sweep sweeps/tk.yaml", role="sweep")
     client.log_text(study, "params:\n  loss.temperature: {type: float}\n  sampling.k: {type: int}\n", "sweep.yaml")
     for trial, t, k, val, test in TRIALS + [("1", "0.03", "20", 0.55, 0.2)]:
@@ -246,6 +253,11 @@ def test_significance_against_scipy(reports):
     want = expected(ours, pd.Series(GPT3))
     assert want["n pairs"] == "4" and {k: gpt[k] for k in want} == want
     assert "scipy.stats.wilcoxon" in page and "default_rng(0)" in page
+
+
+def test_image_cells_keep_to_their_command(reports):
+    table2 = (reports[0] / "images.md").read_text().split("## Table III")[0]
+    assert cells(table2, "ConvNeXt")[1] == "0.600"  # not the newer run with evaluate.ties=pessimistic
 
 
 def test_missing_cells_are_listed(reports):
