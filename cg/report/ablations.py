@@ -8,7 +8,7 @@ from cg.report.defaults import ablation_grids, options
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import lines_png
-from cg.report.recipes import consistent, departures, recipe
+from cg.report.recipes import consistent, other_configurations, recipe
 from cg.report.runs import mean_std, per_seed, select
 
 AXES = [  # (title, the param that varies)
@@ -103,21 +103,12 @@ def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFra
     cells = value_runs(kept, defaults, axis)
     wanted, grid = candidates(defaults, axis)
     body = table(rows_of(cells, default)) if cells else "_No runs at the paper setting._\n"
-    body += other_configurations(left, axis)
+    left_out = other_configurations(left, recipe(()), (axis,), "the paper's other choices")
+    body += f"\n{left_out}\n" if left_out else ""
     figures = figure_of(title, axis, cells) if cells and numeric(defaults, axis) else {}
     body += "".join(f"\n![{title}: mAP against {axis}]({name})\n" for name in figures)
     return (f"## {title} (`{axis}`)\n\n{body}", list(cells.values()), missing_of(title, axis, cells, wanted, grid),
             figures)
-
-
-def other_configurations(left: pd.DataFrame, axis: str) -> str:
-    """A line on the runs ``left`` out of an axis's table for changing something else, with an example."""
-    if left.empty:
-        return ""
-    example = departures(left.iloc[-1], recipe(()), free=(axis,))[:3]
-    runs_of = f"{len(left)} run{'s' if len(left) != 1 else ''}"
-    return (f"\n{runs_of} with the paper's other choices ran another configuration and are left out "
-            f"(the newest: {', '.join(example)}).\n")
 
 
 def setting(defaults: dict) -> str:

@@ -1,43 +1,13 @@
-"""The report's figures as deterministic PNG bytes: sweep trials against T and K, ablation curves, grid heatmaps."""
+"""The report's figures as deterministic PNG bytes (Agg on a figure of its own, no pyplot state): ablation curves,
+grid heatmaps, grouped bars with intervals. The sweeps' Optuna figures are in ``cg.report.plots_sweep``."""
 from __future__ import annotations
 
+import matplotlib
 import numpy as np
 import pandas as pd
+from matplotlib.patches import Patch
 
 from cg.evaluate.figures import new_figure, png
-
-PANELS = (("T", "T (loss.temperature), log scale", True), ("K", "K (sampling.k)", False))
-
-
-def panel(ax, points: pd.DataFrame, column: str, label: str, log: bool) -> None:
-    data = points.dropna(subset=[column, "val"]).sort_values([column, "val"])  # sorted: same points, same bytes
-    if data.empty:
-        ax.text(0.5, 0.5, f"no trial logged {column}", ha="center", va="center", transform=ax.transAxes)
-    else:
-        ax.scatter(data[column], data["val"], s=18, color="tab:blue", label="trial")
-        best = data[data["best"]]
-        ax.scatter(best[column], best["val"], s=90, marker="*", color="tab:red", label="best val mAP")
-        if log and (data[column] > 0).all():
-            ax.set_xscale("log")
-        ax.legend(loc="lower right", fontsize="small")
-    ax.set_xlabel(label)
-    ax.grid(alpha=0.3)
-
-
-def sweep_png(points: pd.DataFrame, title: str) -> bytes:
-    """PNG of val mAP against T (log x) and K; ``points``: one row per trial, columns T, K, val (float), best (bool).
-
-    Agg on a figure of its own (no pyplot state), fixed size and dpi, no software or date in the metadata.
-    """
-    figure = new_figure(8, 3.2)
-    axes = figure.subplots(1, 2, sharey=True)
-    for ax, (column, label, log) in zip(axes, PANELS):
-        panel(ax, points, column, label, log)
-    axes[0].set_ylabel("val mAP (best_val_mAP)")
-    figure.suptitle(title)
-    figure.tight_layout()
-    return png(figure)
-
 
 def lines_png(curves: dict[str, pd.DataFrame], x_label: str, title: str, log_x: bool = False) -> bytes:
     """Mean ± std over seeds against an axis' values; ``curves``: name -> frame with columns x, mean, std, n."""
@@ -73,4 +43,34 @@ def heatmaps_png(panels: list[tuple[str, pd.DataFrame]], title: str) -> bytes:
         figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
     figure.suptitle(title)
     figure.tight_layout()
+    return png(figure)
+
+
+def bars_png(panels: list[tuple[str, pd.DataFrame]], groups: list[str], bars: list[str], y_label: str,
+             title: str) -> bytes:
+    """Grouped bars with asymmetric error bars, one panel per ``(title, frame)`` stacked vertically.
+
+    A frame has one row per drawn bar: ``group`` (one of ``groups``, the x ticks in order), ``bar`` (one of
+    ``bars``: its slot within each group and its colour, the same in every panel), ``mean`` (the height) and
+    ``low``, ``high`` (the interval's ends). A bar not in a frame leaves its slot empty.
+    """
+    colours = {bar: matplotlib.colormaps["tab20"](i % 20) for i, bar in enumerate(bars)}
+    width = 0.84 / max(len(bars), 1)
+    figure = new_figure(13, 0.6 + 3.4 * len(panels))
+    axes = figure.subplots(len(panels), 1, squeeze=False, sharey=True)[:, 0]
+    for ax, (name, frame) in zip(axes, panels):
+        for slot, bar in enumerate(bars):
+            rows = frame[frame["bar"] == bar]
+            x = [groups.index(g) - 0.42 + width * (slot + 0.5) for g in rows["group"]]
+            ax.bar(x, rows["mean"], width, color=colours[bar],
+                   yerr=[rows["mean"] - rows["low"], rows["high"] - rows["mean"]], capsize=1.5,
+                   error_kw={"linewidth": 0.7})
+        ax.set_xticks(range(len(groups)), groups, fontsize=8)
+        ax.set_xlim(-0.5, len(groups) - 0.5)
+        ax.set_ylabel(y_label, fontsize=8)
+        ax.set_title(name, fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    figure.legend(handles=[Patch(color=colours[b], label=b) for b in bars], loc="center right", fontsize=7)
+    figure.suptitle(title)
+    figure.subplots_adjust(left=0.05, right=0.68, top=0.9, bottom=0.08, hspace=0.35)
     return png(figure)

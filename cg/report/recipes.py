@@ -127,3 +127,15 @@ def near_misses(runs: pd.DataFrame, cell: Recipe, keys: tuple[str, ...]) -> pd.D
         column = f"params.{key}"
         close = close[close[column].eq(cell.params.get(key))] if column in close else close.iloc[0:0]
     return close.drop(matching(close, cell).index)
+
+
+def other_configurations(left: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = (),
+                         who: str = "the cell's choices") -> str:
+    """One sentence on the runs ``left`` out of a cell for changing something else (``""`` when none): how
+    many, and the newest one's first three :func:`departures` from ``cell``."""
+    if left.empty:
+        return ""
+    example = departures(left.iloc[-1], cell, free)[:3]
+    runs_of = f"1 run with {who} ran" if len(left) == 1 else f"{len(left)} runs with {who} ran"
+    return (f"{runs_of} another configuration and {'is' if len(left) == 1 else 'are'} left out "
+            f"(the newest: {', '.join(example)}).")

@@ -6,12 +6,16 @@ import pandas as pd
 
 from cg.report.markdown import fmt_mean_std, signed, table
 from cg.report.page import Inputs, Page, used_runs
+from cg.report.plots import bars_png
+from cg.report.recipes import other_configurations
 from cg.report.runs import mean_std
-from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, RECOMMENDED, SYSTEMS, ZERO_SHOT, System, Versus,
-                                    fold_stats, housekeep_runs, nested_runs, versus)
+from cg.report.stats import RESAMPLES, SEED
+from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, FREE, RECOMMENDED, SYSTEMS, ZERO_SHOT, System, Versus,
+                                    cell_recipe, fold_stats, housekeep_runs, interval, nested_runs, split_cell, versus)
 
 COLUMNS = ARCHS + ENSEMBLES
 GOALS = {"gain": 0.10, "vit": 0.58, "nested_gain": 0.08}  # the issue's targets (test mAP)
+FIGURE = "unseen_bars.png"
 
 
 def cell_runs(runs: pd.DataFrame, defaults: dict, arch: str, method: str, model: str | None,
@@ -69,13 +73,16 @@ def build(inputs: Inputs) -> Page:
         rows = [_row(s, {label: cell(i, arch) if (i, arch) in frames else "·" for label, arch in COLUMNS})
                 for i, s in enumerate(SYSTEMS) if any((i, arch) in frames for _, arch in COLUMNS)]
         parts += [f"## {title}\n\n{says}.\n", table(rows)]
+    figures = figure_of(house, nested, cache)
+    parts.append(figure_section() if figures else "")
+    parts.append(left_out(inputs, house, nested))
     parts.append(verdict(gains, nested_gains))
     parts.append(goals(house, nested))
     parts.append(annotation_agreement(used_runs(list(house.values()))))
     missing = missing_cells(house, nested)
     return Page("unseen.md", "Unseen categories: test objects never seen in training or selection",
                 "unseen categories: zero-shot vs CLIPGraphs vs adapters of CLIP, Housekeep's split and nested CV",
-                used_runs([*house.values(), *nested.values()]), parts, missing)
+                used_runs([*house.values(), *nested.values()]), parts, missing, figures)
 
 
 def intro() -> str:
@@ -86,6 +93,63 @@ def intro() -> str:
             "train and val objects only; test objects are always scored on the released ground truth. "
             f"The recommended recipe (`{RECOMMENDED.command('vit')}`) was fixed by cross-validation on Housekeep's "
             "137 train and val objects before any test number was read. `·`: not run for that column by design.\n")
+
+
+def name(system: System) -> str:
+    """The system's legend entry: its label and selection, without Markdown."""
+    label = system.label.replace("`", "")
+    return label if system is ZERO_SHOT else f"{label} ({system.selection})"
+
+
+def bars_of(cells: dict[tuple[int, str], pd.DataFrame], ap_cache: dict) -> pd.DataFrame:
+    """One row per cell whose runs logged per-object APs: ``group`` (the column's label), ``bar`` (the
+    system's :func:`name`) and ``mean``, ``low``, ``high`` of :func:`cg.report.unseen_cells.interval`."""
+    labels = {arch: label for label, arch in COLUMNS}
+    rows = [(labels[arch], name(SYSTEMS[i]), *found) for (i, arch), runs in cells.items()
+            if (found := interval(runs, ap_cache))]
+    return pd.DataFrame(rows, columns=["group", "bar", "mean", "low", "high"])
+
+
+def figure_of(house: dict, nested: dict, ap_cache: dict) -> dict[str, bytes]:
+    """``{FIGURE: PNG}``: test mAP as bars grouped by backbone, Housekeep's split above the nested CV;
+    empty when no cell has per-object APs."""
+    panels = [("Housekeep's split", bars_of(house, ap_cache)),
+              (f"Nested cross-validation ({FOLDS} outer folds, objects pooled)", bars_of(nested, ap_cache))]
+    drawn = {bar for _, frame in panels for bar in frame["bar"]}
+    if not drawn:
+        return {}
+    bars = [name(s) for s in SYSTEMS if name(s) in drawn]
+    return {FIGURE: bars_png([p for p in panels if not p[1].empty], [label for label, _ in COLUMNS], bars,
+                             "test mAP (95% bootstrap CI)", "Unseen categories: test mAP by backbone")}
+
+
+def figure_section() -> str:
+    return ("## Figure\n\n"
+            f"![test mAP by backbone and method, with 95% intervals]({FIGURE})\n\n"
+            "Bars: the mean over test objects of each object's AP averaged over the cell's seeds (the table's mean "
+            "when every seed scored the same objects, as on Housekeep's split); in the nested CV every object tested "
+            "in any fold, averaged over fold seeds (pooled over objects, so folds weigh by their size, unlike the "
+            "table's mean over folds). Error bars: 95 % percentile bootstrap interval of that mean over the test "
+            f"objects ({RESAMPLES:,} resamples of the objects, `numpy.random.default_rng({SEED})`). It measures how "
+            "much the score hangs on which objects happen to be tested, so it exists for a single seed too; it "
+            "says nothing about the spread over seeds, which the tables' ± std shows (with n ≥ 2). Overlapping "
+            "intervals do not decide a comparison: the paired gains above do.\n")
+
+
+def left_out(inputs: Inputs, house: dict, nested: dict) -> str:
+    """A list of the cells that left runs out for departing from the cell's command (other configurations)."""
+    lines = []
+    for cells, folds, where in ((house, "None", "Housekeep's split"), (nested, FOLDS, "nested CV")):
+        for i, arch in cells:
+            left = split_cell(inputs.runs, inputs.defaults, SYSTEMS[i], arch, folds)[1]
+            said = other_configurations(left, cell_recipe(SYSTEMS[i], arch, folds), FREE)
+            label = next(label for label, a in COLUMNS if a == arch)
+            lines += [f"- {name(SYSTEMS[i])} / {label}, {where}: {said}"] if said else []
+    if not lines:
+        return ""
+    return ("## Other configurations\n\nRuns with a cell's method, selection, labels and backbone whose config "
+            "departs elsewhere from the cell's command (e.g. a debugging run's `train.epochs`): in no number "
+            "above.\n\n" + "\n".join(lines) + "\n")
 
 
 def _significant(v: Versus | None) -> bool:

@@ -7,14 +7,15 @@ from dataclasses import dataclass
 import pandas as pd
 
 from cg.report.per_object import mean_ap
-from cg.report.recipes import consistent, recipe
+from cg.report.recipes import Recipe, consistent, recipe
 from cg.report.runs import config_key, per_seed, select
-from cg.report.stats import PairedTest, paired_test
+from cg.report.stats import PairedTest, bootstrap_mean_ci, paired_test
 
 ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
 ENSEMBLES = [("ensemble: mean of scores", "ensemble_mean"), ("ensemble: concatenated", "ensemble_concat")]
 TEXT = {"protocol": "unseen", "features": "released_text"}
 FOLDS = 5  # the nested cross-validation's outer folds
+FREE = ("protocol.split.fold", "protocol.split.seed")  # what names a nested run's slot, not its recipe
 
 
 @dataclass(frozen=True)
@@ -72,33 +73,39 @@ SYSTEMS = [
 ]
 
 
-def _matching(runs: pd.DataFrame, defaults: dict, system: System, arch: str, folds: object) -> pd.DataFrame:
-    """Finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds."""
+def cell_recipe(system: System, arch: str, folds: object) -> Recipe:
+    """The recipe of the cell's command (Housekeep's split for ``folds="None"``, else the nested CV's)."""
+    nested = [f"protocol.split.folds={FOLDS}"] if folds == FOLDS else []
+    return recipe((*system.overrides(arch).split(), *nested))
+
+
+def split_cell(runs: pd.DataFrame, defaults: dict, system: System, arch: str,
+               folds: object) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds, the runs
+    with the cell's choices that changed something else in its command's config: other configurations)."""
     wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}
     if system.params.get("method") != "zero_shot":
         wanted.setdefault("labels", "released")
         wanted["selection"] = system.selection
     if system.params.get("method") == "clipgraphs" and not system.experiment:
         wanted.update({k: v for k, v in defaults.items() if k not in wanted})  # the paper setting otherwise
-    found = select(runs, **wanted)
-    nested = [f"protocol.split.folds={FOLDS}"] if folds == FOLDS else []
+    close = select(runs, **wanted)
+    if not system.experiment and "params.experiment" in close:
+        close = close[close["params.experiment"].isna()]  # an experiment file's runs are another row's
     # the whole config of the row's command, so a debugging run of the same choices stays out
-    found = consistent(found, recipe((*system.overrides(arch).split(), *nested)),
-                       free=("protocol.split.fold", "protocol.split.seed"))
-    if not system.experiment and "params.experiment" in found:
-        found = found[found["params.experiment"].isna()]  # an experiment file changes other settings
-    return found
+    found = consistent(close, cell_recipe(system, arch, folds), free=FREE)
+    return found, close.drop(found.index)
 
 
 def housekeep_runs(runs: pd.DataFrame, defaults: dict, system: System, arch: str) -> pd.DataFrame:
     """The newest run of each seed on Housekeep's object split."""
-    return per_seed(_matching(runs, defaults, system, arch, "None"))
+    return per_seed(split_cell(runs, defaults, system, arch, "None")[0])
 
 
 def nested_runs(runs: pd.DataFrame, defaults: dict, system: System, arch: str) -> pd.DataFrame:
     """The newest run of each (fold seed, outer fold) of the nested cross-validation, among the runs of the
     newest run's configuration (the fold index aside)."""
-    found = _matching(runs, defaults, system, arch, FOLDS)
+    found = split_cell(runs, defaults, system, arch, FOLDS)[0]
     if found.empty:
         return found
     key = config_key(found.drop(columns=["params.protocol.split.fold"], errors="ignore"))
@@ -115,16 +122,29 @@ class Versus:
     runs: int
 
 
+def cached_ap(runs: pd.DataFrame, ap_cache: dict) -> tuple[pd.Series, int]:
+    """:func:`cg.report.per_object.mean_ap` of ``runs``, read once per set of run ids into ``ap_cache``."""
+    key = tuple(sorted(runs["run_id"])) if not runs.empty else ()
+    if key not in ap_cache:
+        ap_cache[key] = mean_ap(runs)
+    return ap_cache[key]
+
+
 def versus(runs: pd.DataFrame, zero: pd.DataFrame, ap_cache: dict) -> Versus:
     """Pair ``runs`` with zero-shot's runs by object (each side's per-object AP averaged over its runs)."""
-    def ap(frame: pd.DataFrame) -> tuple[pd.Series, int]:
-        key = tuple(sorted(frame["run_id"])) if not frame.empty else ()
-        if key not in ap_cache:
-            ap_cache[key] = mean_ap(frame)
-        return ap_cache[key]
-
-    (a, found), (b, _) = ap(runs), ap(zero)
+    (a, found), (b, _) = cached_ap(runs, ap_cache), cached_ap(zero, ap_cache)
     return Versus(paired_test(a, b) if found and len(b) else None, found)
+
+
+def interval(runs: pd.DataFrame, ap_cache: dict) -> tuple[float, float, float] | None:
+    """(mAP, low, high): the mean over objects of each object's AP averaged over ``runs`` (seeds, or fold
+    seeds), and the 95 % percentile bootstrap interval of that mean over the ``(n_objects,)`` values
+    (:func:`cg.report.stats.bootstrap_mean_ci`, seeded); None when no run logged per-object APs."""
+    ap, found = cached_ap(runs, ap_cache)
+    if not found:
+        return None
+    values = ap.to_numpy(dtype=float)
+    return (float(values.mean()), *bootstrap_mean_ci(values))
 
 
 def fold_stats(runs: pd.DataFrame, metric: str = "test_mAP") -> tuple[float, float, int] | None:

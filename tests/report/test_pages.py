@@ -153,7 +153,7 @@ def test_ablation_rows(reports):
     assert cells(loss, "infonce") == ["infonce", "0.400 ± 0.141 (n=2)", f"{0.4 - np.mean(seeds):+.3f}",
                                       "0.200 ± 0.071 (n=2)", "0.400 ± 0.141 (n=2)"]
     assert cells(loss, "clipgraphs (default)")[1] == f"{np.mean(seeds):.3f} ± {np.std(seeds, ddof=1):.3f} (n=3)"
-    assert "1 run with the paper's other choices ran another configuration and are left out (the newest: " \
+    assert "1 run with the paper's other choices ran another configuration and is left out (the newest: " \
         "`train.epochs=20` (recipe: 300)" in loss  # the debugging run, named and kept out of the default row
     k = page.split("## K")[1].split("##")[0]
     assert [c[0] for c in (cells(k, "10"), cells(k, "32"))] == ["10 (default)", "32"]
@@ -198,9 +198,11 @@ def test_sweep_table_and_figure(reports):
     assert got["finished trials"] == "5" and got["best val mAP"] == "0.700" and got["best trial"] == "2"
     assert got["its test mAP"] == "0.300"
     assert got["best params"] == "`loss.temperature=0.3`, `sampling.k=40`"  # the study's search space, from sweep.yaml
-    assert "![val mAP against T and K, tk](sweep_tk.png)" in page
-    png = (reports[0] / "sweep_tk.png").read_bytes()
-    assert png.startswith(b"\x89PNG") and b"matplotlib" not in png
+    assert got["pruned trials"] == "0"
+    for kind in ("history", "contour"):
+        assert f"![tk: {kind}](sweep_tk_{kind}.png)" in page
+        png = (reports[0] / f"sweep_tk_{kind}.png").read_bytes()
+        assert png.startswith(b"\x89PNG") and b"matplotlib" not in png
 
 
 def bootstrap(diff, resamples=10_000, seed=0):
@@ -261,7 +263,7 @@ def test_regeneration_is_byte_identical(reports):
     first, second = reports
     names = sorted(p.name for p in first.iterdir())
     assert names == sorted(p.name for p in second.iterdir())
-    assert {"README.md", "sweep_tk.png", "significance.md"} <= set(names)
+    assert {"README.md", "sweep_tk_history.png", "sweep_tk_contour.png", "unseen_bars.png"} <= set(names)
     for name in names:
         assert (first / name).read_bytes() == (second / name).read_bytes(), name
 

@@ -6,6 +6,9 @@ from mlflow.tracking import MlflowClient
 from scipy.stats import wilcoxon
 
 from cg.report.__main__ import main
+from cg.report.defaults import paper_defaults
+from cg.report.runs import load_runs, split_sweeps
+from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, housekeep_runs, interval
 from tests.report.test_pages import cells, log_run
 
 TEST = ["fork", "glass", "hammer", "iron", "cup", "bowl"]  # Housekeep's test objects in this store
@@ -29,6 +32,9 @@ def fill(client, exp):
         log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)}, {}, (TEST, [0.0] * 6))
         log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed),
                               "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
+    # the newest recommended run is a short debugging run: another configuration, in no number
+    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0", "experiment": "ours_unseen",
+                          "method.adapter.steps": "20"}, {"best_val_mAP": 0.99}, (TEST, [0.01] * 6))
     # a val-selection run, and a run of another label source: neither may enter the cv cell
     log_run(client, exp, {**BASE, "method": "prototypes", "selection": "val", "seed": "0"}, {"best_val_mAP": 0.9},
             (TEST, [0.5] * 6))
@@ -43,13 +49,19 @@ def fill(client, exp):
 
 
 @pytest.fixture(scope="module")
-def page(tmp_path_factory):
+def store(tmp_path_factory):
     root = tmp_path_factory.mktemp("unseen")
     uri = f"sqlite:///{root / 'mlflow.db'}"
     client = MlflowClient(uri)
     fill(client, client.create_experiment("clipgraphs", artifact_location=(root / "artifacts").as_uri()))
-    main(["--out", str(root / "out"), "--tracking-uri", uri])
-    return (root / "out" / "unseen.md").read_text()
+    for out in ("out", "again"):
+        main(["--out", str(root / out), "--tracking-uri", uri])
+    return root, uri
+
+
+@pytest.fixture(scope="module")
+def page(store):
+    return (store[0] / "out" / "unseen.md").read_text()
 
 
 def section(page, title):
@@ -139,3 +151,38 @@ def test_the_verdict_puts_both_protocols_side_by_side(page):
     # 6 Housekeep test objects (one tie) cannot reach p < 0.05; the 10 nested objects do
     assert (f"- {REC} (cv): gain over zero-shot on vit/rn50/convnext: Housekeep's split {house:+.3f}, "
             f"nested CV {nested:+.3f}; significant in both on 0 of 1 backbones.") in verdict
+
+
+def test_the_near_miss_is_an_other_configuration(page):
+    others = section(page, "Other configurations")
+    assert (f"- {REC.replace('`', '')} (cv) / ViT-H/14, Housekeep's split: 1 run with the cell's choices ran another "
+            "configuration and is left out (the newest: `method.adapter.steps=20` (recipe: 300)).") in others
+    assert len([line for line in others.splitlines() if line.startswith("- ")]) == 1  # the recipe runs are not
+
+
+def bootstrap_interval(values, resamples=10_000, seed=0):
+    """The 95 % percentile bootstrap interval of the mean, one resample at a time."""
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(values), size=(resamples, len(values)))
+    return np.percentile([np.mean(values[row]) for row in draws], [2.5, 97.5])
+
+
+def test_bar_heights_and_intervals_average_the_seeds_per_object(store):
+    runs, _ = split_sweeps(load_runs(store[1], "clipgraphs"))
+    wise = next(s for s in SYSTEMS if s.params == {"method": "wise"} and s.selection == "cv")
+    mean, low, high = interval(housekeep_runs(runs, paper_defaults(), wise, "vit"), {})
+    order = np.argsort(TEST)  # objects by name, as the report orders them before resampling
+    per_object = np.mean(WISE_CV, axis=0)[order]
+    assert mean == pytest.approx(per_object.mean(), abs=1e-12)
+    assert (low, high) == pytest.approx(tuple(bootstrap_interval(per_object)), abs=1e-12)
+    assert low < mean < high
+    single = interval(housekeep_runs(runs, paper_defaults(), ZERO_SHOT, "vit"), {})  # one seed still has an interval
+    assert single[1:] == pytest.approx(tuple(bootstrap_interval(np.array(ZERO)[order])), abs=1e-12)
+
+
+def test_the_figure_is_embedded_and_regenerates_byte_identical(store, page):
+    root, _ = store
+    assert "![test mAP by backbone and method, with 95% intervals](unseen_bars.png)" in section(page, "Figure")
+    assert "percentile bootstrap" in section(page, "Figure") and "default_rng(0)" in section(page, "Figure")
+    png = (root / "out" / "unseen_bars.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and png == (root / "again" / "unseen_bars.png").read_bytes()
