@@ -8,7 +8,7 @@ from cg.report.defaults import ablation_grids, options
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import lines_png
-from cg.report.recipes import consistent, other_configurations, recipe
+from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import mean_std, per_seed, select
 
 AXES = [  # (title, the param that varies)
@@ -29,8 +29,7 @@ def split_by_recipe(runs: pd.DataFrame, defaults: dict, axis: str) -> tuple[pd.D
     """(the runs at the paper setting in every key but ``axis``, the runs with the paper's group choices,
     T and K, ``axis`` aside, that changed something else: a debugging run's ``train.epochs``)."""
     close = select(runs, **{k: v for k, v in defaults.items() if k != axis})
-    kept = consistent(close, recipe(()), free=(axis,))
-    return kept, close.drop(kept.index)
+    return split(close, recipe(()), (axis,))
 
 
 def value_runs(others: pd.DataFrame, defaults: dict, axis: str) -> dict[str, pd.DataFrame]:

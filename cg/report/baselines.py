@@ -8,7 +8,7 @@ from mlflow.exceptions import MlflowException
 from cg.evaluate.metrics import TIE_POLICIES
 from cg.report.markdown import comparison_row, fmt, metric_row, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.report.recipes import consistent, recipe
+from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import latest, mean_std, per_seed, select
 
 TABLE1 = [("ConvNeXt", "convnext"), ("ViT", "vit"), ("RN50", "rn50"), ("RoBERTa", "roberta"), ("GloVe", "glove")]
@@ -18,10 +18,25 @@ LABELS = dict((enc, label) for label, enc in TABLE1 + HOUSEKEEP + [("GPT-3", "gp
 TABLE1_COMMAND = "python -m cg.run -m method=baseline encoder=vit,rn50,convnext,roberta,glove"
 
 
+def encoder_split(runs: pd.DataFrame, encoder: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(the baseline runs of ``encoder`` that ran its command, those that changed something else)."""
+    return split(select(runs, method="baseline", encoder=encoder), recipe(("method=baseline", f"encoder={encoder}")))
+
+
 def encoder_runs(runs: pd.DataFrame, encoder: str) -> pd.DataFrame:
     """The newest baseline run of each seed for one encoder (baselines are deterministic: usually one)."""
-    cell = recipe(("method=baseline", f"encoder={encoder}"))
-    return per_seed(consistent(select(runs, method="baseline", encoder=encoder), cell))
+    return per_seed(encoder_split(runs, encoder)[0])
+
+
+def left_out(runs: pd.DataFrame) -> list[str]:
+    """A line per encoder whose baseline runs include other configurations (kept out of every table here)."""
+    lines = []
+    for enc, label in LABELS.items():
+        said = other_configurations(encoder_split(runs, enc)[1], recipe(("method=baseline", f"encoder={enc}")),
+                                    who=f"`encoder={enc}`")
+        lines += [f"- {label}: {said}"] if said else []
+    return ["\n## Other configurations\n", "Baseline runs whose config departs from `python -m cg.run method=baseline "
+            "encoder=E` (another tie policy, say): in no table above.\n", *lines, ""] if lines else []
 
 
 def best_encoder(runs: pd.DataFrame, encoders=tuple(enc for _, enc in TABLE1)) -> str | None:
@@ -76,6 +91,8 @@ def build(inputs: Inputs) -> Page:
         "\n## Housekeep's object-room score matrices (not in the paper)\n",
         table([metric_row(label, latest(cells[enc])) for label, enc in HOUSEKEEP]),
         *[f"- {label}: {n}" for label, enc in HOUSEKEEP for n in notes_of(latest(cells[enc]))],
+        "",
+        *left_out(inputs.runs),
     ]
     return Page("baselines.md", "Baselines: Table I, GPT-3 (Table V) and Housekeep",
                 "Table I (language embeddings), Table V's GPT-3 row, Housekeep's score matrices",

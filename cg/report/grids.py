@@ -10,7 +10,7 @@ from cg.report.defaults import grid_axes
 from cg.report.markdown import fmt, fmt_mean_std, table
 from cg.report.page import Inputs
 from cg.report.plots import heatmaps_png
-from cg.report.recipes import consistent, recipe
+from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import ParentRun, mean_std, select
 
 FULL = "full"
@@ -54,22 +54,25 @@ def heatmaps(runs: pd.DataFrame, axes: list[str]) -> dict[str, bytes]:
     return {"ablation_full_grid.png": heatmaps_png(panels, "The full grid, averaged over the other axes")}
 
 
-def grid_runs(runs: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
-    """The ``+ablation=full`` runs that ran the grid's recipe: free in its axes, the paper's everywhere else."""
-    return consistent(select(runs, ablation=FULL), recipe((f"+ablation={FULL}",)), free=tuple(axes))
+def grid_runs(runs: pd.DataFrame, axes: list[str]) -> tuple[pd.DataFrame, str]:
+    """(the ``+ablation=full`` runs that ran the grid's recipe, free in its axes and the paper's everywhere
+    else; a sentence on those that changed something else, ``""`` when none)."""
+    cell = recipe((f"+ablation={FULL}",))
+    kept, left = split(select(runs, ablation=FULL), cell, free=tuple(axes))
+    return kept, other_configurations(left, cell, tuple(axes), f"`+ablation={FULL}`")
 
 
 def full_grid_section(inputs: Inputs) -> tuple[str, pd.DataFrame, dict[str, bytes]]:
     """Per-axis means over the ``+ablation=full`` runs, heatmaps of axis pairs, and the grid's best
     configuration by val mAP."""
     axes = grid_axes(FULL)
-    runs = grid_runs(inputs.runs, axes)
+    runs, left_out = grid_runs(inputs.runs, axes)
     if runs.empty:
-        return "", runs, {}
+        return left_out and f"## The full grid (`+ablation={FULL}`)\n\n{left_out}\n", runs, {}
     parts = [f"## The full grid (`+ablation={FULL}`): {len(runs)} runs\n\n"
              "Each row averages the grid's runs with that option over every combination of the other axes "
              f"({' x '.join(f'`{a}`' for a in axes)}), so it shows an option's effect across settings, not at "
-             "the paper setting.\n"]
+             f"the paper setting.{' ' + left_out if left_out else ''}\n"]
     for axis in axes:
         rows = []
         for option, group in runs.groupby(f"params.{axis}", sort=True):

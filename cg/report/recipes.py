@@ -93,6 +93,12 @@ def consistent(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> 
     return runs[mask]
 
 
+def split(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(the runs :func:`consistent` with ``cell``, the others: another configuration with the same choices)."""
+    kept = consistent(runs, cell, free)
+    return kept, runs.drop(kept.index)
+
+
 def departures(run: pd.Series, cell: Recipe, free: tuple[str, ...] = ()) -> list[str]:
     """``key=value (recipe: other)`` for the params ``run`` logged that :func:`consistent` holds against it."""
     found = []

@@ -260,6 +260,22 @@ def test_significance_against_scipy(reports):
 def test_image_cells_keep_to_their_command(reports):
     table2 = (reports[0] / "images.md").read_text().split("## Table III")[0]
     assert cells(table2, "ConvNeXt")[1] == "0.600"  # not the newer run with evaluate.ties=pessimistic
+    others = (reports[0] / "images.md").read_text().split("## Other configurations")[1].split("##")[0]
+    assert "- Table II, ConvNeXt: 1 run with this cell's choices ran another configuration and is left out " \
+        "(the newest: `evaluate.ties=pessimistic` (recipe: expected))." in others
+
+
+def test_table1_names_what_it_left_out(reports):
+    others = (reports[0] / "baselines.md").read_text().split("## Other configurations")[1].split("##")[0]
+    assert "- RN50: 1 run with `encoder=rn50` ran another configuration and is left out " \
+        "(the newest: `evaluate.ties=optimistic` (recipe: expected))." in others
+    assert others.count("\n- ") == 1
+
+
+def test_the_full_grid_names_what_it_left_out(reports):
+    grid = (reports[0] / "ablations.md").read_text().split("## The full grid")[1].split("###")[0]
+    assert "1 run with `+ablation=full` ran another configuration and is left out (the newest: " \
+        "`train.epochs=10` (recipe: 300))." in grid
 
 
 def test_missing_cells_are_listed(reports):
