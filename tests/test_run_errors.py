@@ -127,3 +127,16 @@ def test_a_bad_job_of_a_multirun_fails_alone(real_data, tmp_path):
     assert parent["status"] == "FAILED" and user.tags(parent["run_uuid"])["cg.failed_jobs"] == "0"
     # the other job ran to its end and kept its run
     assert [(user.params(j["run_uuid"])["sampling"], j["status"]) for j in jobs] == [("room_anchor", "FINISHED")]
+
+
+@pytest.mark.parametrize("args, message", [
+    ("sampling.k=-1,5", "sampling.k=-1: expected a finite value > 0"),
+    ("sampling.k=5,6 loss.temperature=0.1,0", "loss.temperature=0.0: expected a finite value > 0"),
+    ("sampling.k=5,-1 hydra/launcher=parallel", "sampling.k=-1: expected a finite value > 0"),
+], ids=["first job", "a later axis value", "parallel launcher"])
+def test_a_multirun_value_the_schema_refuses_stops_it_before_any_run(real_data, tmp_path, args, message):
+    user = User(tmp_path)
+    done = user.run(f"python -m cg.run -m {args} train.epochs=3 train.progress=false", expect=None)
+    one_line_error(done, message, "(in the multirun job ")
+    assert "Traceback" not in done.stderr and not user.store.exists()  # no parent run, no job's run
+    assert not (user.outputs / "multirun").exists()  # nor a sweep folder

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from optuna.storages import RDBStorage
@@ -21,7 +22,7 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
 from cg.sweep.spec import SweepSpec
-from cg.tracking.mlflow_run import git_commit
+from cg.tracking.mlflow_run import Tracker, git_commit, run_tags
 from cg.tracking.store import open_store
 
 PARENT_ATTR = "mlflow_parent_run_id"
@@ -39,19 +40,22 @@ class Tracking:
         """Connect (creating the store's tables and the experiment if needed: hold the study lock)."""
         return cls(*open_store(uri, experiment))
 
-    def parent_run(self, study: Study, storage: RDBStorage, spec: SweepSpec, command: str) -> str:
+    def parent_run(self, study: Study, storage: RDBStorage, spec: SweepSpec, command: str,
+                   base: tuple[str, ...]) -> str:
         """The parent named by the study, reopened; or a new one recorded in the study (``storage``), or the
-        one another worker recorded first."""
+        one another worker recorded first. A new one logs the study's definition (``study_params``, with the
+        fixed overrides ``base``) and the search-space file."""
         recorded = study.user_attrs.get(PARENT_ATTR)
         if recorded and self._exists(recorded):
             self.client.update_run(recorded, status="RUNNING")
             return recorded
-        tags = {"cg.role": "sweep", "sweep.study": study.study_name, "cg.command": command, "cg.commit": git_commit()}
+        tags = {**run_tags("sweep", command, git_commit(), source="cg.sweep"), "sweep.study": study.study_name}
         run_id = self.client.create_run(self.experiment_id, tags=tags, run_name=f"sweep {study.study_name}").info.run_id
         winner = replace_attr(storage, study.study_name, PARENT_ATTR, recorded, run_id)
         if winner != run_id:  # another worker's parent was recorded first
             self.client.delete_run(run_id)
             return winner
+        Tracker(self.client, run_id).log_params(study_params(spec, study.study_name, base))
         self.client.log_text(run_id, spec.path.read_text(), "sweep.yaml")
         return run_id
 
@@ -81,6 +85,20 @@ class Tracking:
             return self.client.get_run(run_id).info.lifecycle_stage == "active"
         except MlflowException:
             return False
+
+
+def study_params(spec: SweepSpec, name: str, base: tuple[str, ...]) -> dict[str, object]:
+    """What defines a study, as its parent run's params: its name, objective and direction, the file's
+    ``n_trials``, the sampler and pruner (``sampler.name``, ``sampler.seed``, ...), each searched key's
+    distribution (``space.loss.temperature``: ``float[0.01,1] log``) and each fixed override as written
+    (``fixed.train.epochs``: ``100``; the file's, then the command line's, which win)."""
+    params = {"study": name, "objective": spec.objective, "direction": spec.direction, "n_trials": spec.n_trials}
+    params |= {f"sampler.{key}": value for key, value in spec.sampler.items()}
+    params |= {f"pruner.{key}": value for key, value in spec.pruner.items()}
+    params |= {f"space.{param.key}": param.describe() for param in spec.params}
+    for item in OverridesParser.create().parse_overrides(list(base)):
+        params[f"fixed.{item.key_or_group}"] = item.input_line.partition("=")[2]
+    return params
 
 
 def replace_attr(storage: RDBStorage, study_name: str, key: str, expected: str | None, value: str) -> str:

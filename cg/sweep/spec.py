@@ -51,6 +51,18 @@ class ParamSpec:
         """The values worth composing up front: the bounds, or every choice."""
         return list(self.choices) if self.type == "categorical" else [self.low, self.high]
 
+    def describe(self) -> str:
+        """The distribution in a few characters: ``float[0.01,1] log``, ``int[2,64] step 2``, ``categorical[a,b]``."""
+        if self.type == "categorical":
+            return f"categorical[{','.join(map(str, self.choices))}]"
+        text = f"{self.type}[{_plain(self.low)},{_plain(self.high)}]"
+        return text + (" log" if self.log else "") + (f" step {_plain(self.step)}" if self.step is not None else "")
+
+
+def _plain(number: float | int) -> str:
+    """``1.0`` as ``1``, ``0.01`` as ``0.01``: exact, without a float's trailing ``.0``."""
+    return repr(number).removesuffix(".0")
+
 
 @dataclass(frozen=True)
 class SweepSpec:

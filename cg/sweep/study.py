@@ -67,7 +67,7 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
     with study_lock(directory):
         tracking = Tracking.open(full.tracking.uri, full.tracking.experiment)
         study, storage = _open_study(spec, name, storage_url, tracking)
-        parent = tracking.parent_run(study, storage, spec, " ".join(["python -m cg.sweep", *sys.argv[1:]]))
+        parent = tracking.parent_run(study, storage, spec, " ".join(["python -m cg.sweep", *sys.argv[1:]]), base)
     out(f"study {name} in {storage_url}: {_counted(study)}/{n_trials} trials done; MLflow parent run {parent}")
     objective = Objective(spec, base, parent, directory, n_trials)
     _optimize(study, objective, n_trials, _Progress(spec, n_trials, out), spec.heartbeat["interval"], out)

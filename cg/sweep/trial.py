@@ -62,8 +62,8 @@ class Objective:
         overrides = [*self.base, *(override(p.key, suggest(trial, p)) for p in self.spec.params)]
         cfg = prepare_job(compose_full(overrides), self.directory / "trials" / f"{trial.number:04d}", trial.number)
         name = trial.study.study_name
-        tags = {"mlflow.parentRunId": self.parent_run_id, "cg.role": "trial", "sweep.study": name,
-                "sweep.trial": str(trial.number)}
+        tags = {"mlflow.parentRunId": self.parent_run_id, "cg.role": "trial", "mlflow.source.name": "cg.sweep",
+                "sweep.study": name, "sweep.trial": str(trial.number)}
         metrics = TrialMetrics(trial)
         run(cfg, RunContext(tags, {"sweep.study": name, "sweep.trial": trial.number}, metrics, f"{name}#{trial.number}"))
         if self.spec.objective not in metrics.latest:

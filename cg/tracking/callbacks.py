@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
 from cg.tracking.liveness import process_tags
-from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit
+from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit, run_tags
 from cg.tracking.store import open_store
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
@@ -51,8 +51,10 @@ def failed_jobs(client: MlflowClient, parent: str) -> dict[int, str]:
 
 
 class ParentRunCallback(Callback):
-    """Opens a parent run when a multirun starts and ends it when the multirun ends: FINISHED, or FAILED
-    (with a tag per failed job) when a job failed; FAILED too when the multirun itself stops early.
+    """Opens a parent run when every job of a multirun has passed its config check (the project's sweeper,
+    ``hydra/sweeper=grid``, calls ``on_jobs_checked`` before launching the first: a bad value refuses the
+    command before any run exists) and ends it when the multirun ends: FINISHED, or FAILED (with a tag per
+    failed job) when a job failed; FAILED too when the multirun itself stops early.
 
     Jobs find the parent, and the commit it records, through environment variables, which also reach
     the worker processes of a parallel launcher (they are started after this hook runs): two git
@@ -62,12 +64,12 @@ class ParentRunCallback(Callback):
     def __init__(self) -> None:
         self.run_id: str | None = None
 
-    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+    def on_jobs_checked(self, config: DictConfig) -> None:
+        """Open the parent run (with the provenance tags of a job's run) and tell the jobs where it is."""
         client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
-        command = "python -m cg.run " + " ".join(sys.argv[1:])
-        tags = {"cg.role": "parent", "cg.command": command, "cg.commit": git_commit(), **process_tags()}
-        run = client.create_run(experiment_id, tags=tags, run_name="multirun " + " ".join(sys.argv[1:]))
-        self.run_id = run.info.run_id
+        arguments = " ".join(sys.argv[1:])
+        tags = {**run_tags("parent", f"python -m cg.run {arguments}", git_commit()), **process_tags()}
+        self.run_id = client.create_run(experiment_id, tags=tags, run_name=f"multirun {arguments}").info.run_id
         os.environ[PARENT_RUN_ENV], os.environ[COMMIT_ENV] = self.run_id, tags["cg.commit"]
         # a job's exception stops the sweep before on_multirun_end; the parent must not stay RUNNING
         atexit.register(self._end, config, early=True)

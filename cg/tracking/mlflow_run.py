@@ -111,9 +111,13 @@ class Tracker:
         return tempfile.TemporaryDirectory(prefix="cg-artifacts-")
 
 
-def source_tags(commit: str, source: str = "cg.run") -> dict[str, str]:
-    """What ``mlflow ui`` shows as a run's Source, User and Git Commit (MLflow's fluent API would set them)."""
-    tags = {"mlflow.source.name": source, "mlflow.source.type": "LOCAL", "mlflow.user": getpass.getuser()}
+def run_tags(role: str, command: str, commit: str, source: str = "cg.run") -> dict[str, str]:
+    """What every run of ours says about where it came from: its role (``job``, ``parent``, ``trial``,
+    ``sweep``), the command and commit, the machine, and what ``mlflow ui`` shows as its Source, User and
+    Git Commit (MLflow's fluent API would set those; ``source`` is the entry point). Outside a git checkout
+    (``commit`` is ``unknown``) there is no ``mlflow.source.git.commit``."""
+    tags = {"cg.role": role, "cg.command": command, "cg.commit": commit, "mlflow.source.name": source,
+            "mlflow.source.type": "LOCAL", "mlflow.user": getpass.getuser(), **machine_tags()}
     if commit != "unknown":
         tags["mlflow.source.git.commit"] = commit.removesuffix("-dirty")
     return tags
@@ -142,8 +146,7 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     client, experiment_id = open_store(cfg.tracking.uri, cfg.tracking.experiment)
     # cg.threads: parallel launchers cap each worker's threads; the tag shows what a job really had
     commit = os.environ.get(COMMIT_ENV) or git_commit()
-    tags = {"cg.command": command, "cg.commit": commit, "cg.role": "job", "cg.threads": str(torch.get_num_threads()),
-            **process_tags(), **source_tags(commit), **machine_tags()}
+    tags = {**run_tags("job", command, commit), "cg.threads": str(torch.get_num_threads()), **process_tags()}
     if os.environ.get(PARENT_RUN_ENV):
         tags["mlflow.parentRunId"] = os.environ[PARENT_RUN_ENV]
     tags.update(context.tags)

@@ -5,29 +5,59 @@ Hydra finds sweepers only in the ``hydra_plugins`` namespace package, hence this
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.override_parser.overrides_parser import OverridesParser
 
 
 class GridSweeper(BasicSweeper):
-    """Hydra's basic sweeper (the same jobs, overrides and order) with a cheaper check before launching.
+    """Hydra's basic sweeper (the same jobs, overrides and order) that checks every job before launching any.
 
-    The basic sweeper composes every job's config before the first job starts, only to see that it
-    composes; each job composes it again where it runs. At ~0.15 s a composition, the 540 jobs of
+    The basic sweeper composes each batch's configs before launching it, only to see that they compose;
+    each job composes its config again where it runs. At ~0.15 s a composition, the 540 jobs of
     ``+ablation=full`` spent ~80 s of a 2-worker grid in that check, with the workers idle. This one
     composes the first job, then that job with each other value of each swept key in place (17 configs
-    for the full grid): an unknown option, key or malformed value of any axis still fails before any
-    job runs. A failure that only a combination of values causes fails that job's own composition.
+    for the full grid), and runs the schema check (``cg.config.validate``) on each: an unknown option or
+    key, a malformed value or one out of its range of any axis refuses the whole command before any job
+    runs, and before the multirun's MLflow parent run is opened (callbacks' ``on_jobs_checked``, after
+    the check). A failure that only a combination of values causes fails that job alone.
     """
 
+    def sweep(self, arguments: list[str]) -> Any:
+        self.check_jobs(self._jobs(arguments))
+        for callback in self.hydra_context.callbacks.callbacks:  # the MLflow parent run's
+            if hasattr(callback, "on_jobs_checked"):
+                callback.on_jobs_checked(config=self.config)
+        return super().sweep(arguments)
+
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
-        if not batch:
+        """Nothing left to check: ``sweep`` checked every batch before launching the first."""
+
+    def check_jobs(self, jobs: Sequence[Sequence[str]]) -> None:
+        """Compose and check the first job, then it with each value no earlier check had, in its place."""
+        if not jobs:
             return
-        first = list(batch[0])
+        first = list(jobs[0])
         seen = {(i, item) for i, item in enumerate(first)}
-        self.hydra_context.config_loader.load_sweep_config(self.config, first)
-        for overrides in batch[1:]:
+        self._check(first)
+        for overrides in jobs[1:]:
             for i, item in enumerate(overrides):
                 if (i, item) not in seen:
                     seen.add((i, item))
-                    self.hydra_context.config_loader.load_sweep_config(self.config, [*first[:i], item, *first[i + 1:]])
+                    self._check([*first[:i], item, *first[i + 1:]])
+
+    def _check(self, overrides: list[str]) -> None:
+        from cg.config import ConfigError, validate  # heavy: Hydra imports every plugin module in every process
+        from cg.errors import one_line
+
+        try:
+            validate(self.hydra_context.config_loader.load_sweep_config(self.config, overrides))
+        except ConfigError as error:
+            raise ConfigError(f"{one_line(error)} (in the multirun job {' '.join(overrides)})") from None
+
+    def _jobs(self, arguments: list[str]) -> list[list[str]]:
+        """Every job's overrides, in launch order, as the basic sweeper makes them."""
+        parser = OverridesParser.create(config_loader=self.hydra_context.config_loader)
+        (jobs,) = self.split_arguments(parser.parse_overrides([*self._parse_config(), *arguments]), None)
+        return jobs

@@ -153,7 +153,8 @@ def test_workers_that_all_find_no_parent_end_up_with_one(backend, request, tmp_p
         def worker(_) -> str:
             rdb = RDBStorage(storage)  # a connection of its own, as another machine has
             study = optuna.load_study(study_name="tiny", storage=rdb)
-            return Tracking(_Racing(store, barrier), experiment).parent_run(study, rdb, spec, "python -m cg.sweep")
+            tracking = Tracking(_Racing(store, barrier), experiment)
+            return tracking.parent_run(study, rdb, spec, "python -m cg.sweep", spec.overrides)
 
         with ThreadPoolExecutor(workers) as pool:
             return list(pool.map(worker, range(workers)))

@@ -6,32 +6,54 @@ import os
 import subprocess
 import sys
 
+import pytest
 from hydra.core.plugins import Plugins
 from hydra.utils import get_class
-from mlflow.tracking import MlflowClient
 
+from cg.config import ConfigError, compose
 from tests.conftest import ROOT, compose_config
 
 TARGET = "hydra_plugins.cg_sweeper.grid_sweeper.GridSweeper"
 
 
 class _Loader:
+    """Hydra's config loader as the sweeper uses it: composes each job's config (for real), and records which."""
+
     def __init__(self):
         self.composed: list[list[str]] = []
 
     def load_sweep_config(self, config, overrides):
         self.composed.append(list(overrides))
+        return compose(list(overrides), with_hydra=True)
 
 
-def test_the_check_composes_the_first_job_and_each_other_value_once() -> None:
+def _sweeper():
     Plugins.instance()  # Hydra's plugin scan re-executes the plugin modules: take the class it registered
     sweeper = get_class(TARGET)(max_batch_size=None)
     sweeper.config, sweeper.hydra_context = None, type("Context", (), {"config_loader": _Loader()})()
-    batch = [list(job) + ["+ablation=full"] for job in itertools.product(["loss=a", "loss=b"], ["model=x", "model=y", "model=z"])]
-    sweeper.validate_batch_is_legal(batch)
+    return sweeper
+
+
+def test_the_check_composes_the_first_job_and_each_other_value_once() -> None:
+    sweeper = _sweeper()
+    jobs = [[*job, "+ablation=loss"] for job in itertools.product(["loss=clipgraphs", "loss=triplet"],
+                                                                 ["model=gcn", "model=mlp", "model=sage"])]
+    sweeper.check_jobs(jobs)
     assert sweeper.hydra_context.config_loader.composed == [
-        ["loss=a", "model=x", "+ablation=full"], ["loss=a", "model=y", "+ablation=full"],
-        ["loss=a", "model=z", "+ablation=full"], ["loss=b", "model=x", "+ablation=full"]]
+        ["loss=clipgraphs", "model=gcn", "+ablation=loss"], ["loss=clipgraphs", "model=mlp", "+ablation=loss"],
+        ["loss=clipgraphs", "model=sage", "+ablation=loss"], ["loss=triplet", "model=gcn", "+ablation=loss"]]
+
+
+@pytest.mark.parametrize("jobs, message", [
+    ([["sampling.k=-1", "model=gcn"], ["sampling.k=5", "model=gcn"]], "sampling.k=-1: expected a finite value > 0"),
+    ([["sampling.k=5", "model=gcn"], ["sampling.k=5", "model=mlp"], ["sampling.k=0", "model=gcn"]],
+     "sampling.k=0: expected a finite value > 0"),  # the first job's value of model, the bad one of sampling.k
+], ids=["first job", "a later value"])
+def test_the_check_runs_the_schema_on_each_composed_config(jobs, message) -> None:
+    with pytest.raises(ConfigError) as caught:
+        _sweeper().check_jobs(jobs)
+    bad = next(job for job in jobs if message.split(":")[0] in job)
+    assert str(caught.value) == f"{message} (in the multirun job {' '.join(bad)})"
 
 
 def test_it_is_the_default_sweeper(tmp_path) -> None:
@@ -44,6 +66,4 @@ def test_a_bad_value_of_an_axis_fails_before_any_job_runs(tracking_uri, tmp_path
     done = subprocess.run(command, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True,
                           text=True, timeout=240)
     assert done.returncode != 0 and "no_such_loss" in done.stderr
-    client = MlflowClient(tracking_uri)
-    runs = client.search_runs([client.get_experiment_by_name("clipgraphs").experiment_id])
-    assert [r.data.tags["cg.role"] for r in runs] == ["parent"]  # the multirun's parent run, no job
+    assert not (tmp_path / "mlflow.db").exists()  # no job ran, and no parent run was opened either

@@ -70,7 +70,7 @@ def test_a_pruned_trial_ends_killed_at_the_report_that_pruned_it(real_data, trac
     storage = optuna.storages.RDBStorage(f"sqlite:///{options.directory / 'optuna.db'}")
     study = optuna.create_study(study_name="always", direction="maximize", sampler=optuna.samplers.RandomSampler(seed=0),
                                 pruner=optuna.pruners.ThresholdPruner(lower=1.1), storage=storage)
-    parent = Tracking.open(tracking_uri, "clipgraphs").parent_run(study, storage, spec, "test")
+    parent = Tracking.open(tracking_uri, "clipgraphs").parent_run(study, storage, spec, "test", spec.overrides)
     study.optimize(Objective(spec, spec.overrides, parent, options.directory, 1), n_trials=1)
     (trial,) = study.trials
     assert trial.state == TrialState.PRUNED and list(trial.intermediate_values) == [0]
