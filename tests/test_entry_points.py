@@ -53,6 +53,7 @@ def test_table_one_then_the_report(user):
     assert {r["status"] for r in runs.values()} == {"FINISHED"}
     vit = runs["vit"]["run_uuid"]
     assert f"{vit}: test mAP {user.metric(vit, 'test_mAP'):.4f}" in done.stdout  # the job's result line
+    assert f"#/experiments/{runs['vit']['experiment_id']}/runs/{vit}?workflowType=machine_learning" in done.stdout
     user.run("python -m cg.report")
     reports = user.outputs / "reports"
     page = (reports / "baselines.md").read_text()
