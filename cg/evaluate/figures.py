@@ -25,21 +25,33 @@ def png(figure: Figure) -> bytes:
 def confusion_figure(confusion: pd.DataFrame, title: str) -> Figure:
     """Heatmap of ``confusion`` ``(R, R)``: rows the true room, columns the top-1 room, each cell its count
     (row-normalised colours, so rooms with few objects read as clearly as the big ones)."""
+    return confusions_figure([(title, confusion)])
+
+
+def confusions_figure(panels: list[tuple[str, pd.DataFrame]]) -> Figure:
+    """One :func:`confusion_figure` heatmap per ``(title, (R, R) counts)``, side by side, one colour bar."""
+    figure = new_figure(1 + 7 * len(panels), 7)
+    figure.set_layout_engine("constrained")  # room for the tick labels and one colour bar for all panels
+    axes = figure.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (title, confusion) in zip(axes, panels):
+        image = _heatmap(ax, confusion)
+        ax.set_title(title, fontsize=9 if len(panels) > 1 else None)
+    figure.colorbar(image, ax=list(axes), fraction=0.046 / len(panels), pad=0.02,
+                    label="share of the true room's objects")
+    return figure
+
+
+def _heatmap(ax, confusion: pd.DataFrame):
     counts = confusion.to_numpy()
     share = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
-    figure = new_figure(8, 7)
-    ax = figure.subplots()
     image = ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
     ax.set_xticks(range(len(confusion.columns)), [str(c) for c in confusion.columns], rotation=70, ha="right",
                   fontsize=7)
     ax.set_yticks(range(len(confusion.index)), [str(r) for r in confusion.index], fontsize=7)
     for (row, column), count in np.ndenumerate(counts):
         if count:
-            ax.text(column, row, str(count), ha="center", va="center", fontsize=6,
+            ax.text(column, row, f"{count:g}", ha="center", va="center", fontsize=6,
                     color="white" if share[row, column] > 0.5 else "black")
     ax.set_xlabel("top-1 room")
     ax.set_ylabel("true room")
-    ax.set_title(title)
-    figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="share of the true room's objects")
-    figure.tight_layout()
-    return figure
+    return image

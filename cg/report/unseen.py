@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from cg.report.confusions import confusions_png
 from cg.report.markdown import fmt_mean_std, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import bars_png
@@ -16,6 +17,7 @@ from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, FREE, RECOMMENDED, 
 COLUMNS = ARCHS + ENSEMBLES
 GOALS = {"gain": 0.10, "vit": 0.58, "nested_gain": 0.08}  # the issue's targets (test mAP)
 FIGURE = "unseen_bars.png"
+CONFUSION = "unseen_confusion_vit.png"
 
 
 def cell_runs(runs: pd.DataFrame, defaults: dict, arch: str, method: str, model: str | None,
@@ -75,6 +77,9 @@ def build(inputs: Inputs) -> Page:
         parts += [f"## {title}\n\n{says}.\n", table(rows)]
     figures = figure_of(house, nested, cache)
     parts.append(figure_section() if figures else "")
+    confusion, drawn = confusion_of(house)
+    figures.update(confusion)
+    parts.append(confusion_section(drawn) if drawn else "")
     parts.append(left_out(inputs, house, nested))
     parts.append(verdict(gains, nested_gains))
     parts.append(goals(house, nested))
@@ -134,6 +139,21 @@ def figure_section() -> str:
             "much the score hangs on which objects happen to be tested, so it exists for a single seed too; it "
             "says nothing about the spread over seeds, which the tables' ± std shows (with n ≥ 2). Overlapping "
             "intervals do not decide a comparison: the paired gains above do.\n")
+
+
+def confusion_of(house: dict, arch: str = "vit") -> tuple[dict[str, bytes], list[str]]:
+    """``({CONFUSION: PNG}, the panels drawn)``: the top-1 room against the true room on Housekeep's split,
+    summed over seeds, for zero-shot, CLIPGraphs as published and the recommended recipe on ``arch``."""
+    chosen = [0, 1, SYSTEMS.index(RECOMMENDED)]
+    image, drawn = confusions_png([(name(SYSTEMS[i]), house[(i, arch)]) for i in chosen if (i, arch) in house])
+    return ({CONFUSION: image} if image else {}), drawn
+
+
+def confusion_section(drawn: list[str]) -> str:
+    return ("## Which rooms are confused (ViT-H/14, Housekeep's split)\n\n"
+            f"![top-1 room against the true room]({CONFUSION})\n\n"
+            f"Rows: an object's true room; columns: its top-ranked room; counts summed over seeds ({'; '.join(drawn)}), "
+            "colours the share of the true room's objects, so the diagonal is Hit@1 per room.\n")
 
 
 def left_out(inputs: Inputs, house: dict, nested: dict) -> str:

@@ -1,13 +1,16 @@
 """The unseen page from a tiny MLflow store whose per-object APs the test chose: both protocols, both
 selections, the paired gains (recomputed with scipy) and the goals, read on the recommended recipe."""
 import numpy as np
+import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 from scipy.stats import wilcoxon
 
 from cg.report.__main__ import main
+from cg.report.confusions import summed
 from cg.report.defaults import paper_defaults
 from cg.report.runs import load_runs, split_sweeps
+from cg.report.unseen_cells import RECOMMENDED as RECOMMENDED_SYSTEM
 from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, housekeep_runs, interval
 from tests.report.test_pages import cells, log_run
 
@@ -23,18 +26,33 @@ NESTED_ZERO = dict(zip(ALL, [0.5, 0.2, 0.3, 0.25, 0.5, 0.1, 0.2, 0.5, 1.0, 0.25]
 NESTED_OURS = dict(zip(ALL, [1.0, 0.5, 0.5, 0.25, 1.0, 0.5, 0.5, 1.0, 1.0, 0.5]))
 
 
+ROOMS = ["kitchen", "bathroom", "bedroom"]
+CONFUSION = {  # (R, R) top-1 counts logged by the zero-shot run and the two seeds of the recommended one
+    "zero": [[1, 1, 0], [0, 2, 0], [1, 0, 1]], 0: [[2, 0, 0], [0, 2, 0], [0, 1, 1]], 1: [[1, 1, 0], [0, 2, 0], [0, 0, 2]],
+}
+
+
+def log_confusion(client, run_id, counts, rooms=ROOMS):
+    frame = pd.DataFrame(counts, index=pd.Index(rooms, name="true room"), columns=rooms)
+    client.log_text(run_id, frame.to_csv(), "test_confusion.csv")
+
+
 def fill(client, exp):
-    log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO))
+    zero = log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO))
+    log_confusion(client, zero, CONFUSION["zero"])
     for seed, ap in enumerate(WISE_CV):
         log_run(client, exp, {**BASE, "method": "wise", "selection": "cv", "seed": str(seed)},
                 {"best_val_mAP": 0.7 + seed / 10}, (TEST, ap))
         # plain prototypes with cv are not the recommended experiment: never in its row
         log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)}, {}, (TEST, [0.0] * 6))
-        log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed),
-                              "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
+        ours = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed),
+                                     "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
+        log_confusion(client, ours, CONFUSION[seed])
     # the newest recommended run is a short debugging run: another configuration, in no number
-    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0", "experiment": "ours_unseen",
-                          "method.adapter.steps": "20"}, {"best_val_mAP": 0.99}, (TEST, [0.01] * 6))
+    debug = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0",
+                                  "experiment": "ours_unseen", "method.adapter.steps": "20"}, {"best_val_mAP": 0.99},
+                    (TEST, [0.01] * 6))
+    log_confusion(client, debug, [[0, 0, 9], [9, 0, 0], [0, 9, 0]])
     # a val-selection run, and a run of another label source: neither may enter the cv cell
     log_run(client, exp, {**BASE, "method": "prototypes", "selection": "val", "seed": "0"}, {"best_val_mAP": 0.9},
             (TEST, [0.5] * 6))
@@ -186,3 +204,37 @@ def test_the_figure_is_embedded_and_regenerates_byte_identical(store, page):
     assert "percentile bootstrap" in section(page, "Figure") and "default_rng(0)" in section(page, "Figure")
     png = (root / "out" / "unseen_bars.png").read_bytes()
     assert png.startswith(b"\x89PNG") and png == (root / "again" / "unseen_bars.png").read_bytes()
+
+
+def test_the_confusion_figure_sums_the_cells_own_seeds(store, page):
+    import mlflow
+
+    mlflow.set_tracking_uri(store[1])
+    runs = split_sweeps(load_runs(store[1], "clipgraphs"))[0]
+    recommended = housekeep_runs(runs, paper_defaults(), RECOMMENDED_SYSTEM, "vit")
+    total, n = summed(recommended)
+    assert n == 2  # the debugging run's matrix is not among them
+    expected = np.array(CONFUSION[0]) + np.array(CONFUSION[1])
+    assert total.loc[ROOMS, ROOMS].to_numpy().tolist() == expected.tolist()
+    part = section(page, "Which rooms are confused (ViT-H/14, Housekeep's split)")
+    assert "![top-1 room against the true room](unseen_confusion_vit.png)" in part
+    assert "zero-shot CLIP (n=1)" in part and "recommended (+experiment=ours_unseen) (cv) (n=2)" in part
+    image = store[0] / "out" / "unseen_confusion_vit.png"
+    assert image.read_bytes().startswith(b"\x89PNG")
+    assert image.read_bytes() == (store[0] / "again" / "unseen_confusion_vit.png").read_bytes()
+
+
+def test_summed_aligns_rooms_by_name(tmp_path):
+    import mlflow
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    client = MlflowClient(uri)
+    exp = client.create_experiment("c", artifact_location=(tmp_path / "artifacts").as_uri())
+    first = log_run(client, exp, {"seed": "0"}, {})
+    second = log_run(client, exp, {"seed": "1"}, {})
+    log_confusion(client, first, [[1, 2], [3, 4]], ["kitchen", "bathroom"])
+    log_confusion(client, second, [[5, 0, 1], [0, 6, 0], [2, 0, 7]], ["bathroom", "kitchen", "garage"])
+    mlflow.set_tracking_uri(uri)
+    total, n = summed(pd.DataFrame({"run_id": [first, second]}))
+    assert n == 2 and list(total.index) == list(total.columns) == ["kitchen", "bathroom", "garage"]
+    assert total.to_numpy().tolist() == [[7, 2, 0], [3, 9, 1], [0, 2, 7]]
