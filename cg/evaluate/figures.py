@@ -31,13 +31,12 @@ def confusion_figure(confusion: pd.DataFrame, title: str) -> Figure:
 def confusions_figure(panels: list[tuple[str, pd.DataFrame]]) -> Figure:
     """One :func:`confusion_figure` heatmap per ``(title, (R, R) counts)``, side by side, one colour bar."""
     figure = new_figure(1 + 7 * len(panels), 7)
-    figure.set_layout_engine("constrained")  # room for the tick labels and one colour bar for all panels
-    axes = figure.subplots(1, len(panels), squeeze=False)[0]
+    *axes, bar = figure.subplots(1, len(panels) + 1, width_ratios=[1] * len(panels) + [0.04])
     for ax, (title, confusion) in zip(axes, panels):
         image = _heatmap(ax, confusion)
         ax.set_title(title, fontsize=9 if len(panels) > 1 else None)
-    figure.colorbar(image, ax=list(axes), fraction=0.046 / len(panels), pad=0.02,
-                    label="share of the true room's objects")
+    figure.colorbar(image, cax=bar, label="share of the true room's objects")
+    figure.tight_layout()
     return figure
 
 
