@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import os
+import shutil
+import sqlite3
 from pathlib import Path
 
 import pytest
@@ -34,10 +36,32 @@ def real_data(data_mirror, tmp_path_factory) -> Path:
         yield cache
 
 
+@pytest.fixture(scope="session")
+def empty_store(tmp_path_factory) -> Path:
+    """A sqlite file holding the tables MLflow creates on a fresh store and nothing else (no experiment, not even
+    Default, which the first client of a copy creates with its own artifact root, as on a fresh file). MLflow's
+    schema migrations take seconds per fresh store; the tests that are about a fresh store start from none."""
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    path = tmp_path_factory.mktemp("empty-store") / "mlflow.db"
+    SqlAlchemyStore(f"sqlite:///{path}", str(path.parent / "mlruns")).engine.dispose()
+    with sqlite3.connect(path) as connection:
+        connection.execute("delete from experiment_tags")
+        connection.execute("delete from experiments")
+    return path
+
+
+def new_store(empty_store: Path, path: Path) -> str:
+    """The URI of a new MLflow store at ``path``, a copy of ``empty_store``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(empty_store, path)
+    return f"sqlite:///{path}"
+
+
 @pytest.fixture
-def tracking_uri(tmp_path, monkeypatch) -> str:
-    """A fresh sqlite MLflow store for one test (artifacts beside it)."""
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+def tracking_uri(empty_store, tmp_path, monkeypatch) -> str:
+    """A new sqlite MLflow store for one test (artifacts beside it)."""
+    uri = new_store(empty_store, tmp_path / "mlflow.db")
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     monkeypatch.chdir(tmp_path)  # the default artifact root ./mlruns lands in tmp_path
     return uri

@@ -12,6 +12,7 @@ from omegaconf import OmegaConf
 from cg.model.encoders import GCNEncoder
 from cg.predict import main
 from tests.cli import User, one_line_error
+from tests.conftest import new_store
 
 ROOMS = [f"room_{i}" for i in range(17)]
 NET = {"_target_": "cg.model.encoders.GCNEncoder", "in_dim": 8, "hidden": [6], "out_dim": 4, "dropout": 0.0,
@@ -102,9 +103,9 @@ def test_from_a_fresh_interpreter(tmp_path, victims):
 
 
 @pytest.fixture
-def store(tmp_path) -> tuple[str, str]:
+def store(empty_store, tmp_path) -> tuple[str, str]:
     """A store holding one finished baseline run (which has no predictor.pt)."""
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    uri = new_store(empty_store, tmp_path / "mlflow.db")
     client = MlflowClient(uri)
     run = client.create_run(client.create_experiment("clipgraphs"))
     client.log_param(run.info.run_id, "method", "baseline")

@@ -10,6 +10,7 @@ from scipy.stats import wilcoxon
 
 from cg.report.__main__ import main
 from cg.report.markdown import provenance
+from tests.conftest import new_store
 
 OBJECTS = ["apple", "bowl", "cup", "drill", "fork", "glass", "hammer", "iron"]
 AP = {  # Table I baselines on all eight objects; rn50 has the best mAP, so it must be picked, not typed
@@ -105,9 +106,9 @@ def fill(client, exp):
 
 
 @pytest.fixture(scope="module")
-def reports(tmp_path_factory):
+def reports(empty_store, tmp_path_factory):
     root = tmp_path_factory.mktemp("store")
-    uri = f"sqlite:///{root / 'mlflow.db'}"
+    uri = new_store(empty_store, root / "mlflow.db")
     client = MlflowClient(uri)
     fill(client, client.create_experiment("clipgraphs", artifact_location=(root / "artifacts").as_uri()))
     first, second = root / "a", root / "b"

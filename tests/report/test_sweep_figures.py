@@ -15,6 +15,7 @@ from cg.report.plots_sweep import contour_png, history_png
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.sweep_study import optuna_study, pruned_runs, study_spec, swept
 from cg.report.sweeps import trials_of
+from tests.conftest import new_store
 from tests.report.test_pages import cells, log_run, parent
 
 SPEC = """name: tk
@@ -42,9 +43,9 @@ def trial_run(client, exp, study, number, t, k, status, metrics=None, history=No
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
+def store(empty_store, tmp_path_factory):
     root = tmp_path_factory.mktemp("sweep")
-    uri = f"sqlite:///{root / 'mlflow.db'}"
+    uri = new_store(empty_store, root / "mlflow.db")
     client = MlflowClient(uri)
     exp = client.create_experiment("clipgraphs", artifact_location=(root / "artifacts").as_uri())
     study = parent(client, exp, "python -m cg.sweep sweeps/tk.yaml", role="sweep")

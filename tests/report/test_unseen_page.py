@@ -9,6 +9,7 @@ from cg.report.__main__ import main
 from cg.report.defaults import paper_defaults
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, housekeep_runs, interval
+from tests.conftest import new_store
 from tests.report.test_pages import cells, log_run
 
 TEST = ["fork", "glass", "hammer", "iron", "cup", "bowl"]  # Housekeep's test objects in this store
@@ -49,9 +50,9 @@ def fill(client, exp):
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
+def store(empty_store, tmp_path_factory):
     root = tmp_path_factory.mktemp("unseen")
-    uri = f"sqlite:///{root / 'mlflow.db'}"
+    uri = new_store(empty_store, root / "mlflow.db")
     client = MlflowClient(uri)
     fill(client, client.create_experiment("clipgraphs", artifact_location=(root / "artifacts").as_uri()))
     for out in ("out", "again"):
@@ -126,8 +127,8 @@ def test_goals_are_read_on_the_recommended_recipe(page):
     assert "RN50, Housekeep's split: test mAP gain over zero-shot: not run yet" in goals
 
 
-def test_a_missed_goal_says_by_how_much(tmp_path):
-    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+def test_a_missed_goal_says_by_how_much(empty_store, tmp_path):
+    client = MlflowClient(new_store(empty_store, tmp_path / "mlflow.db"))
     exp = client.create_experiment("clipgraphs", artifact_location=(tmp_path / "artifacts").as_uri())
     log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, [0.5] * 6))
     log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0", "experiment": "ours_unseen"},

@@ -60,7 +60,8 @@ def test_it_is_the_default_sweeper(tmp_path) -> None:
     assert compose_config([], tmp_path).hydra.sweeper._target_ == TARGET
 
 
-def test_a_bad_value_of_an_axis_fails_before_any_job_runs(tracking_uri, tmp_path) -> None:
+def test_a_bad_value_of_an_axis_fails_before_any_job_runs(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")  # none yet: none may appear
     command = [sys.executable, "-m", "cg.run", "-m", "+ablation=loss", "loss=clipgraphs,no_such_loss", "model=gcn,mlp",
                "train.epochs=2", "train.progress=false", f"hydra.sweep.dir={tmp_path / 'multirun'}"]
     done = subprocess.run(command, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True,

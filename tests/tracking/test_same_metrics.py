@@ -7,14 +7,14 @@ import sys
 
 from mlflow.tracking import MlflowClient
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, new_store
 
 SCRIPT = ROOT / "benchmarks" / "same_metrics.py"
 
 
-def _store(path, val_maps: list[float]) -> str:
+def _store(empty_store, path, val_maps: list[float]) -> str:
     """A store with two job runs (model gcn, mlp) whose val_mAP histories are ``val_maps`` and its reverse."""
-    uri = f"sqlite:///{path}"
+    uri = new_store(empty_store, path)
     client = MlflowClient(uri)
     experiment = client.create_experiment("clipgraphs", artifact_location=str(path.parent / "artifacts"))
     for model, history in (("gcn", val_maps), ("mlp", val_maps[::-1])):
@@ -32,11 +32,10 @@ def _compare(first: str, second: str) -> subprocess.CompletedProcess:
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
-def test_equal_histories_pass_and_a_last_bit_fails(tmp_path) -> None:
-    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir(), (tmp_path / "c").mkdir()
-    a = _store(tmp_path / "a" / "m.db", [0.25, 0.5])
-    b = _store(tmp_path / "b" / "m.db", [0.25, 0.5])
-    c = _store(tmp_path / "c" / "m.db", [0.25, 0.5000000000000001])
+def test_equal_histories_pass_and_a_last_bit_fails(empty_store, tmp_path) -> None:
+    a = _store(empty_store, tmp_path / "a" / "m.db", [0.25, 0.5])
+    b = _store(empty_store, tmp_path / "b" / "m.db", [0.25, 0.5])
+    c = _store(empty_store, tmp_path / "c" / "m.db", [0.25, 0.5000000000000001])
     same, differ = _compare(a, b), _compare(a, c)
     assert same.returncode == 0 and "2 jobs in both stores (2 and 2 in each); 2 identical, 0 differ" in same.stdout
     assert differ.returncode == 1 and "differs: model=gcn seed=0: val_mAP" in differ.stdout

@@ -15,6 +15,7 @@ from mlflow.tracking import MlflowClient
 from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags, reap
 from cg.tracking.store import open_store
 from tests.cli import ROOT, User
+from tests.conftest import new_store
 
 
 def test_several_commands_on_a_fresh_sqlite_store_at_once(real_data, tmp_path):
@@ -63,8 +64,8 @@ def _running_with_val(user: User) -> bool:
 
 
 @pytest.fixture
-def client_and_experiment(tmp_path):
-    return open_store(f"sqlite:///{tmp_path / 'mlflow.db'}", "clipgraphs")
+def client_and_experiment(empty_store, tmp_path):
+    return open_store(new_store(empty_store, tmp_path / "mlflow.db"), "clipgraphs")
 
 
 def _running(client: MlflowClient, experiment: str, process: str) -> str:

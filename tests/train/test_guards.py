@@ -16,14 +16,14 @@ from sklearn.metrics import average_precision_score
 import cg.train.trainer as trainer
 from cg.run import run
 from tests import reference
-from tests.conftest import compose_config
+from tests.conftest import compose_config, new_store
 
 
 @pytest.fixture(scope="module")
-def watched(real_data, tmp_path_factory):
+def watched(real_data, empty_store, tmp_path_factory):
     """One real run, with every graph it built and every query it scored (features, objects, weights, scores)."""
     tmp_path = tmp_path_factory.mktemp("watched")
-    tracking_uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    tracking_uri = new_store(empty_store, tmp_path / "mlflow.db")
     with pytest.MonkeyPatch.context() as monkeypatch:
         monkeypatch.setenv("MLFLOW_TRACKING_URI", tracking_uri)
         monkeypatch.chdir(tmp_path)

@@ -9,7 +9,7 @@ from cg.model.checkpoint import load_released
 from cg.run import run
 from cg.train.trainer import make_model
 from tests import reference
-from tests.conftest import compose_config
+from tests.conftest import compose_config, new_store
 
 
 def only_run():
@@ -55,11 +55,11 @@ def metric_history(run_id: str, key: str) -> list[float]:
 
 
 @pytest.fixture(scope="module")
-def default_run(real_data, tmp_path_factory):
+def default_run(real_data, empty_store, tmp_path_factory):
     """train_loss and metrics of the default configuration at 4 epochs, the baseline every axis must move."""
     tmp_path = tmp_path_factory.mktemp("default")
     with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+        patch.setenv("MLFLOW_TRACKING_URI", new_store(empty_store, tmp_path / "mlflow.db"))
         patch.chdir(tmp_path)
         run(compose_config(["train.epochs=4"], tmp_path))
         found = only_run()
