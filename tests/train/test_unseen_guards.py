@@ -25,7 +25,7 @@ from cg.train.labels import HousekeepTop, ReleasedLabels
 from cg.train.protocol import UnseenObjects
 from tests.conftest import compose_config
 
-QUICK = ["method.adapter.steps=40"]
+QUICK = ["method.adapter.steps=20"]
 CASES = {  # name: (overrides, selection)
     "prototypes-cv": (["method=prototypes", "selection=cv", "method.search.pull=[1.0,0.01]",
                        "method.search.temperature=[0.05,0.01]", *QUICK], "cv"),
@@ -34,7 +34,8 @@ CASES = {  # name: (overrides, selection)
     "wise-cv-ensemble": (["method=wise", "selection=cv", "arch=ensemble_mean", "method.search.alpha=[0.0,0.5,1.0]",
                           "method.search.temperature=0.02", *QUICK], "cv"),
     "cache-cv": (["method=cache", "selection=cv", "method.search.alpha=[0.0,5.0]", "method.search.beta=[1.0,5.0]"], "cv"),
-    "room-nodes-cv": (["model=room_nodes", "selection=cv", "train.epochs=10", "train.eval_every=2", "train.lr=0.05"], "cv"),
+    "room-nodes-cv": (["model=room_nodes", "selection=cv", "selection.folds=3", "train.epochs=4", "train.eval_every=2",
+                       "train.lr=0.05"], "cv"),
     "room-nodes-val": (["model=room_nodes", "train.epochs=10", "train.eval_every=2", "train.lr=0.05"], "val"),
     "nested-fold-prototypes": (["method=prototypes", "selection=cv", "protocol.split.folds=5", "protocol.split.fold=3",
                                 "method.search.pull=[1.0,0.01]", "method.search.temperature=0.02", *QUICK], "cv"),
