@@ -15,6 +15,23 @@ from omegaconf import open_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
+# The slowest files, slowest first (about a minute or more each with -n 0 on the 2-core machine): xdist hands a
+# worker one file at a time, so a slow file started last keeps one worker busy after the other has finished.
+SLOW_FILES = ("tests/test_entry_points.py", "tests/tracking/test_store.py", "tests/scaleout/test_multiruns.py",
+              "tests/train/test_unseen_guards.py", "tests/sweep/test_sweep_study.py", "tests/train/test_pipeline.py",
+              "tests/scaleout/test_sweep_workers.py", "tests/report/test_pages.py", "tests/report/test_unseen_page.py")
+
+
+def pytest_configure(config) -> None:
+    """xdist keeps the files in the order below (by default it puts the files with the most tests first)."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """The slow files first, each file's tests in their order."""
+    rank = {path: i for i, path in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
 
 
 @pytest.fixture(scope="session")
