@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import os
+import shutil
+import sqlite3
 from pathlib import Path
 
 import pytest
@@ -13,6 +15,23 @@ from omegaconf import open_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
+# The slowest files, slowest first (about a minute or more each with -n 0 on the 2-core machine): xdist hands a
+# worker one file at a time, so a slow file started last keeps one worker busy after the other has finished.
+SLOW_FILES = ("tests/test_entry_points.py", "tests/tracking/test_store.py", "tests/scaleout/test_multiruns.py",
+              "tests/train/test_unseen_guards.py", "tests/sweep/test_sweep_study.py", "tests/train/test_pipeline.py",
+              "tests/scaleout/test_sweep_workers.py", "tests/report/test_pages.py", "tests/report/test_unseen_page.py")
+
+
+def pytest_configure(config) -> None:
+    """xdist keeps the files in the order below (by default it puts the files with the most tests first)."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """The slow files first, each file's tests in their order."""
+    rank = {path: i for i, path in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
 
 
 @pytest.fixture(scope="session")
@@ -34,10 +53,32 @@ def real_data(data_mirror, tmp_path_factory) -> Path:
         yield cache
 
 
+@pytest.fixture(scope="session")
+def empty_store(tmp_path_factory) -> Path:
+    """A sqlite file holding the tables MLflow creates on a fresh store and nothing else (no experiment, not even
+    Default, which the first client of a copy creates with its own artifact root, as on a fresh file). MLflow's
+    schema migrations take seconds per fresh store; the tests that are about a fresh store start from none."""
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    path = tmp_path_factory.mktemp("empty-store") / "mlflow.db"
+    SqlAlchemyStore(f"sqlite:///{path}", str(path.parent / "mlruns")).engine.dispose()
+    with sqlite3.connect(path) as connection:
+        connection.execute("delete from experiment_tags")
+        connection.execute("delete from experiments")
+    return path
+
+
+def new_store(empty_store: Path, path: Path) -> str:
+    """The URI of a new MLflow store at ``path``, a copy of ``empty_store``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(empty_store, path)
+    return f"sqlite:///{path}"
+
+
 @pytest.fixture
-def tracking_uri(tmp_path, monkeypatch) -> str:
-    """A fresh sqlite MLflow store for one test (artifacts beside it)."""
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+def tracking_uri(empty_store, tmp_path, monkeypatch) -> str:
+    """A new sqlite MLflow store for one test (artifacts beside it)."""
+    uri = new_store(empty_store, tmp_path / "mlflow.db")
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     monkeypatch.chdir(tmp_path)  # the default artifact root ./mlruns lands in tmp_path
     return uri
