@@ -21,6 +21,7 @@ import hashlib
 import json
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -37,6 +38,7 @@ from mutation_times import TIMES_ENV
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = ("evaluate", "graph", "loss", "sampling", "train", "report", "data", "sweep")
 CACHE = ROOT / "outputs" / "mutation"
+PASSED = re.compile(r"\b\d+ passed\b")  # pytest's summary line: at least one selected test ran
 IGNORED = shutil.ignore_patterns(".git", "reports", "outputs", "mlruns", "mlflow.db*", "multirun", "__pycache__",
                                  ".pytest_cache", "*.egg-info")
 
@@ -140,7 +142,8 @@ def tests_for(mutant: Mutant, lines: dict, times: dict, slow: float) -> list[str
 
 
 def run_mutant(tree: Path, mutant: Mutant, tests: list[str], budget: float) -> tuple[str, float]:
-    """("killed" | "timeout" | "survived", seconds), with the file restored whatever happens."""
+    """("killed" | "timeout" | "survived" | "untested", seconds), with the file restored whatever happens;
+    "untested": every selected test skipped (say, no data mirror), so the mutant says nothing either way."""
     target = tree / mutant.path
     original = target.read_bytes()
     started = time.monotonic()
@@ -148,7 +151,7 @@ def run_mutant(tree: Path, mutant: Mutant, tests: list[str], budget: float) -> t
         target.write_bytes(mutant.apply(original))
         code, output = run_pytest(tree, ["-q", "-p", "no:cacheprovider", "-o", "addopts=", "-x", *tests],
                                   environment(tree), budget)
-        status = "timeout" if code is None else "survived" if code == 0 else "killed"
+        status = "timeout" if code is None else "killed" if code else "survived" if PASSED.search(output) else "untested"
         if code in (4, 5):  # usage error / nothing collected: the selection is broken, not the code
             sys.exit(f"pytest could not run {tests}:\n{output[-2000:]}")
     finally:
@@ -219,14 +222,16 @@ def report(tree: Path, results: dict[str, list[tuple[Mutant, str]]]) -> None:
     print("\nmodule      killed / total")
     killed_all = total_all = 0
     for module, found in results.items():
-        killed = sum(status != "survived" for _, status in found)
-        killed_all, total_all = killed_all + killed, total_all + len(found)
-        print(f"{module:10} {killed:5} / {len(found):<5} {100 * killed / max(1, len(found)):5.1f} %")
+        tested = [status for _, status in found if status != "untested"]
+        killed = sum(status != "survived" for status in tested)
+        killed_all, total_all = killed_all + killed, total_all + len(tested)
+        print(f"{module:10} {killed:5} / {len(tested):<5} {100 * killed / max(1, len(tested)):5.1f} %")
     print(f"{'all':10} {killed_all:5} / {total_all:<5} {100 * killed_all / max(1, total_all):5.1f} %")
-    survivors = [m for found in results.values() for m, status in found if status == "survived"]
-    print(f"\nsurvivors ({len(survivors)}):")
-    for m in survivors:
-        print(f"  {m.id} {m.path}:{m.line} {m.description}: {source_line(tree, m)}")
+    for label, wanted in (("survivors", "survived"), ("untested (every selected test skipped)", "untested")):
+        chosen = [m for found in results.values() for m, status in found if status == wanted]
+        print(f"\n{label} ({len(chosen)}):")
+        for m in chosen:
+            print(f"  {m.id} {m.path}:{m.line} {m.description}: {source_line(tree, m)}")
 
 
 if __name__ == "__main__":
