@@ -9,6 +9,7 @@ run with ``train.epochs=20``, a learning rate tried once) is another configurati
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass
 
 import pandas as pd
@@ -17,6 +18,7 @@ from omegaconf import OmegaConf
 from cg.config import compose
 from cg.tracking.params import LABELS, run_params
 
+INTERPOLATION = re.compile(r"\$\{(\.*)([A-Za-z_][\w.]*)\}")  # ${seed}, ${..temperature}; not resolvers
 IGNORED = frozenset({*LABELS, "seed", "sweep.study", "sweep.trial", "train.progress", "train.tsne", "images",
                      "extract.store", "features.source.store", "extract.mapping", "arch.weights"})
 
@@ -28,10 +30,18 @@ class Recipe:
     overrides: tuple[str, ...]
     params: dict[str, str]
     ignored: frozenset[str] = IGNORED  # keys that cannot change a result: IGNORED and what follows the seed
+    links: tuple[tuple[str, str], ...] = ()  # (key, the key its value is interpolated from), e.g. a loss's T
 
     @property
     def command(self) -> str:
         return " ".join(["python -m cg.run", *self.overrides])
+
+    def source(self, key: str) -> str:
+        """The key whose value ``key`` copies (``loss.fn.temperature: ${..temperature}``), else ``key``."""
+        links = dict(self.links)
+        while key in links:
+            key = links[key]
+        return key
 
 
 @functools.cache
@@ -40,24 +50,28 @@ def recipe(overrides: tuple[str, ...]) -> Recipe:
     full = compose(list(overrides), with_hydra=True)
     task = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])
     choices = {k: v for k, v in full.hydra.runtime.choices.items() if not k.startswith("hydra") and v is not None}
-    ignored = IGNORED | _from_seed(task)
+    links = interpolated(task)
+    ignored = IGNORED | {key for key, source in links.items() if source == "seed"}
     params = {key: str(value)[:6000] for key, value in run_params(task, choices).items() if key not in ignored}
-    return Recipe(tuple(overrides), params, ignored)
+    return Recipe(tuple(overrides), params, ignored, tuple(sorted(links.items())))
 
 
-def _from_seed(task) -> set[str]:
-    """Keys whose value is interpolated from ``seed`` (e.g. ``protocol.split.seed: ${seed}``): a replicate label."""
+def interpolated(task) -> dict[str, str]:
+    """``{key: source}`` for each value that is exactly one interpolation of another key (``protocol.split.seed:
+    ${seed}``, ``loss.fn.temperature: ${..temperature}``), relative ones made absolute."""
     plain = OmegaConf.to_container(task, resolve=False)
-    found: set[str] = set()
+    found: dict[str, str] = {}
 
-    def walk(node: object, prefix: str) -> None:
+    def walk(node: object, path: list[str]) -> None:
         if isinstance(node, dict):
             for key, value in node.items():
-                walk(value, f"{prefix}{key}.")
-        elif node == "${seed}":
-            found.add(prefix[:-1])
+                walk(value, [*path, str(key)])
+        elif isinstance(node, str) and (match := INTERPOLATION.fullmatch(node)):
+            dots, target = match.groups()
+            base = path[:-1][:len(path) - len(dots)] if dots else []
+            found[".".join(path)] = ".".join([*base, target])
 
-    walk(plain, "")
+    walk(plain, [])
     return found
 
 
@@ -71,10 +85,10 @@ def matching(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> pd
     ``loss.*``) aside; a param the recipe has and a run lacks, or the other way round, is a difference:
     :func:`consistent` with every param present."""
     found = consistent(runs, cell, free)
-    for column in [f"params.{key}" for key in cell.params if not _free(key, free)]:
+    for column in [f"params.{key}" for key in cell.params if not _free(key, free, cell)]:
         found = found[found[column].notna()] if column in found else found.iloc[0:0]
     for column in compared(found, cell):
-        if column[7:] not in cell.params and not _free(column[7:], free):
+        if column[7:] not in cell.params and not _free(column[7:], free, cell):
             found = found[found[column].isna()]
     return found
 
@@ -88,7 +102,7 @@ def consistent(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> 
     mask = pd.Series(True, index=runs.index)
     for key, value in cell.params.items():
         column = f"params.{key}"
-        if column in runs and not _free(key, free):
+        if column in runs and not _free(key, free, cell):
             mask &= runs[column].isna() | runs[column].astype(str).eq(value)
     return runs[mask]
 
@@ -104,14 +118,15 @@ def departures(run: pd.Series, cell: Recipe, free: tuple[str, ...] = ()) -> list
     found = []
     for key, value in sorted(cell.params.items()):
         theirs = run.get(f"params.{key}")
-        if not _free(key, free) and theirs is not None and not pd.isna(theirs) and str(theirs) != value:
+        if not _free(key, free, cell) and theirs is not None and not pd.isna(theirs) and str(theirs) != value:
             found.append(f"`{key}={theirs}` (recipe: {value})")
     return found
 
 
-def _free(key: str, free: tuple[str, ...]) -> bool:
-    """Whether ``key`` is under one of the ``free`` groups (``"loss"`` frees ``loss`` and ``loss.*``)."""
-    return any(key == g or key.startswith(g + ".") for g in free)
+def _free(key: str, free: tuple[str, ...], cell: Recipe) -> bool:
+    """Whether ``key``, or the key it copies, is under one of the ``free`` groups (``"loss"`` frees ``loss`` and
+    ``loss.*``; ``"loss.temperature"`` frees ``loss.fn.temperature: ${..temperature}`` too)."""
+    return any(k == g or k.startswith(g + ".") for g in free for k in (key, cell.source(key)))
 
 
 def differences(run: pd.Series, cell: Recipe) -> list[str]:

@@ -26,7 +26,7 @@ GCN_VIT = [[1.0, 0.5, 1.0, 0.5, 0.25, 1.0], [1.0, 1.0, 0.5, 0.5, 0.5, 0.33], [0.
 ZERO_VIT = [0.5, 0.2, 0.25, 0.5, 1.0, 0.1]
 PAPER = {"method": "clipgraphs", "arch": "vit", "features": "released_text", "protocol": "unseen", "inference": "nodes",
          "edges": "paper", "model": "gcn", "loss": "clipgraphs", "sampling": "room_anchor",
-         "loss.temperature": "0.1", "sampling.k": "10", "selection": "val", "labels": "released",
+         "loss.temperature": "0.1", "loss.fn.temperature": "0.1", "sampling.k": "10", "selection": "val", "labels": "released",
          "protocol.split.folds": "None"}
 GRID = [  # (loss, model, test mAP, val mAP) of a 2 x 2 "+ablation=full" grid, edges=binary throughout;
     # the best by val (triplet, gcn) is not the best by test (clipgraphs, mlp): the report must pick by val
@@ -83,6 +83,9 @@ def fill(client, exp):
         log_run(client, exp, {**PAPER, "loss": "infonce", "seed": str(seed)},
                 {"test_mAP": value, "test_hit1": value / 2, "best_val_mAP": value}, tags={"mlflow.parentRunId": loss})
     log_run(client, exp, {**PAPER, "sampling.k": "32", "seed": "0"}, {"test_mAP": 0.8, "test_hit1": 0.4, "best_val_mAP": 0.7})
+    # a T ablation run logs the loss's own copy of T too (loss.fn.temperature: ${..temperature}): the same axis
+    log_run(client, exp, {**PAPER, "loss.temperature": "0.5", "loss.fn.temperature": "0.5", "seed": "0"},
+            {"test_mAP": 0.35, "test_hit1": 0.2, "best_val_mAP": 0.6})
     full = parent(client, exp, "python -m cg.run -m +ablation=full hydra/launcher=parallel")
     for loss_name, model, test, val in GRID:
         log_run(client, exp, {**PAPER, "edges": "binary", "loss": loss_name, "model": model, "seed": "0", "ablation": "full"},
@@ -166,6 +169,8 @@ def test_ablation_rows(reports):
     k = page.split("## K")[1].split("##")[0]
     assert [c[0] for c in (cells(k, "10"), cells(k, "32"))] == ["10 (default)", "32"]
     assert cells(k, "32")[1] == "0.800"  # one seed: its value, no ± 0.000 (n=1)
+    t = page.split("## T: temperature")[1].split("##")[0]
+    assert cells(t, "0.5")[1] == "0.350"
     assert "![K: negatives per sample: mAP against sampling.k](ablation_sampling_k.png)" in k
     assert (reports[0] / "ablation_sampling_k.png").read_bytes().startswith(b"\x89PNG")
     missing = page.split("## Missing cells")[1]
@@ -194,7 +199,7 @@ def test_full_grid_means_per_axis_best_by_val_and_wall_time(reports):
 def test_provenance_shows_the_multirun_command(reports):
     page = (reports[0] / "ablations.md").read_text()
     assert "- `python -m cg.run -m +ablation=loss`: parent run, 2 of its runs used here" in page
-    assert "- `python -m cg.run`: 1 run" in page
+    assert "- `python -m cg.run`: 2 runs" in page
     assert "- `python -m cg.sweep sweeps/tk.yaml`: parent run, 5 of its runs used here" in (reports[0] / "sweeps.md").read_text()
 
 
