@@ -99,6 +99,18 @@ def test_contiguous_groups_with_ungrouped_nodes_after_them_need_no_gather() -> N
     assert torch.allclose(h.grad, dense.T @ upstream, atol=1e-6)
 
 
+def test_one_contiguous_group_among_interleaved_ones_still_gathers() -> None:
+    adj, groups = _clique_graph(seed=5)
+    dense, ordered = _cliques_first(adj, groups)
+    swap = torch.arange(len(groups))
+    swap[[4, 7]] = swap[[7, 4]]  # interleave groups 1 and 2; group 0 (nodes 0-3) stays contiguous
+    dense, ordered = dense[swap][:, swap], ordered[swap]
+    blocks = BlockAdjacency.from_csr(dense.to_sparse_csr(), ordered, min_size=1)
+    assert blocks.order is not None
+    h = torch.randn(len(groups), 4)
+    assert torch.allclose(blocks @ h, dense @ h, atol=1e-6)
+
+
 @pytest.mark.parametrize("clique_first", [False, True])  # shuffled ids (gathers) / contiguous cliques (none)
 def test_rows_product_and_gradient_are_those_rows_of_the_full_product(clique_first: bool) -> None:
     adj, groups = _clique_graph(seed=5)

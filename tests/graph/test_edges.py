@@ -88,6 +88,8 @@ def test_bad_inputs_and_options() -> None:
         build_edges(NODE_OBJECT, OBJECT_ROOM, 3, POS[:, :2], NEG, EdgeSpec(), gen)
     with pytest.raises(ValueError, match="object_room"):
         build_edges(NODE_OBJECT, torch.tensor([0, 0, 3]), 3, POS, NEG, EdgeSpec(), gen)
+    with pytest.raises(ValueError, match="object_room values must lie in 0..2"):  # one negative among valid ids
+        build_edges(NODE_OBJECT, torch.tensor([2, -1, 1]), 3, POS, NEG, EdgeSpec(), gen)
     with pytest.raises(ValueError, match="mode"):
         SameRoomEdges(mode="gaussian")
     with pytest.raises(ValueError, match="low"):

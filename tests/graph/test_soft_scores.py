@@ -110,6 +110,11 @@ def test_agreement_with() -> None:
     }
 
 
+def test_agreement_with_as_many_disagreeing_as_agreeing() -> None:
+    report = agreement_with(np.array([0, 1, -1]), np.array([0, 2, 1]))  # 1 agrees, 1 disagrees, 1 has none
+    assert (report["agree"], report["disagree"], report["fraction_with_positive"]) == (1, 1, 0.5)
+
+
 def test_agreement_with_empty_and_bad_shapes() -> None:
     assert agreement_with(np.array([], dtype=int), np.array([], dtype=int))["fraction"] == 0.0
     with pytest.raises(ValueError, match="same"):
