@@ -37,3 +37,31 @@ def test_paired_test_counts_pairs_and_zeros():
     assert (test.n, test.nonzero) == (4, 3)
     assert math.isclose(test.mean_diff, (0.5 + 0 + 0.25 + 0.1) / 4)
     assert paired_test(a, pd.Series({"z": 1.0})) is None
+
+
+def _system(label: str, run: str):
+    from cg.report.significance import System
+
+    return System(label, pd.DataFrame({"run_id": [run]}), fill="")
+
+
+def test_a_comparison_of_equal_scores_says_the_test_is_undefined():
+    from cg.report.significance import Comparison, row
+
+    same = pd.Series([0.5, 0.25, 1.0], index=["cup", "fork", "iron"])
+    comparison = Comparison("H0", _system("A", "a"), _system("B", "b"), "test objects")
+    cells, why = row(comparison, {("a",): (same, 1), ("b",): (same.copy(), 1)})
+    assert why == "H0, A = A, B = B: every paired difference is zero, so the signed-rank test is undefined (W and p shown as -)."
+    one_differs = same.copy()
+    one_differs["cup"] = 0.4  # one non-zero difference: the test is defined
+    assert row(comparison, {("a",): (same, 1), ("b",): (one_differs, 1)})[1] is None
+
+
+def test_the_best_language_encoder_breaks_a_tie_by_the_order_listed():
+    from cg.report.baselines import best_encoder
+
+    runs = pd.DataFrame({"run_id": ["r1", "r2", "r3"], "params.method": "baseline", "params.seed": "0",
+                         "params.encoder": ["rn50", "vit", "glove"], "metrics.test_mAP": [0.45, 0.45, 0.1]})
+    assert best_encoder(runs, ("vit", "rn50", "glove")) == "vit"
+    assert best_encoder(runs, ("rn50", "vit", "glove")) == "rn50"
+    assert best_encoder(runs, ("glove",)) == "glove" and best_encoder(runs.iloc[0:0], ("vit",)) is None
