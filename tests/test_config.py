@@ -103,3 +103,13 @@ def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)
     with pytest.raises(ConfigError, match=re.escape(message)):
         validate(cfg)
+
+
+@pytest.mark.parametrize("override", [
+    "method=wise method.adapter.steps=0",  # the minimum itself: no tuning, the zero-shot start
+    "protocol.split.folds=3 protocol.split.fold=2",
+    "selection=cv selection.folds=2",
+    "seed=0",
+])
+def test_a_value_at_its_minimum_is_accepted(override, tmp_path):
+    validate(compose_config(override.split(), tmp_path))

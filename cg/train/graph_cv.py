@@ -13,7 +13,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from cg.train.loop import train_for
-from cg.train.selection import Rounds
+from cg.train.selection import Rounds, best
 from cg.train.trainer import Trainer, make_graph, nodes_of
 
 
@@ -39,7 +39,7 @@ def cross_validated(cfg: DictConfig, s, plan: Rounds, tracker, generator: torch.
     mean = curves.mean(axis=0)
     for epoch, value in zip(epochs, mean):
         tracker.log_metrics({"val_mAP": float(value)}, epoch)
-    chosen = int(np.argmax(mean))  # the first maximum: the earliest epoch among ties
+    chosen = best(curves)  # the best mean over folds; the earliest epoch among ties
     best_epoch, score = epochs[chosen], float(mean[chosen])
     tracker.log_metrics({"best_epoch": best_epoch, "best_val_mAP": score, "best_val_cv_mAP": score,
                          "epochs_run": best_epoch, "selection_rounds": len(plan.rounds)})

@@ -116,3 +116,32 @@ def test_ours_unseen_runs_as_a_user_types_it_on_any_outer_fold(real_data, tmp_pa
     assert metrics["test_n_objects"] in (53, 54) and metrics["selection_rounds"] == 5
     tags = found.data.tags
     assert sum(int(tags[f"cg.split.{part}"]) for part in ("train", "val", "test")) == 269
+
+
+def test_the_concatenated_ensemble_is_one_fit_on_all_columns(real_data, tracking_uri, tmp_path):
+    run(compose_config(["method=cache", "arch=ensemble_concat", "method.search.alpha=0.0", "method.search.beta=5.0",
+                        "method.search.temperature=0.05"], tmp_path))
+    found = newest()
+    assert found.data.metrics["chosen_alpha"] == 0.0 and not any(f"_{s}_" in k for k in found.data.metrics for s in STEMS)
+    assert artifact(found, "selection.csv")["member"].tolist() == ["ensemble_concat"]
+    scores = artifact(found, "test_affinity.csv").set_index("Unnamed: 0")
+    together = ReleasedText(STEMS)()
+    rows = [together.objects.index(o) for o in scores.index]
+    # alpha = 0: zero-shot on the concatenation, i.e. the softmax of the backbones' mean cosine
+    want = torch.softmax(together.x[rows] @ together.rooms.T / 0.05, dim=1)
+    assert np.allclose(scores.to_numpy(), want.numpy(), atol=1e-5)
+
+
+def test_a_graph_models_cv_picks_the_earliest_best_epoch_of_the_fold_mean(real_data, tracking_uri, tmp_path):
+    run(compose_config(["model=room_nodes", "selection=cv", "selection.folds=3", "train.epochs=6",
+                        "train.eval_every=2", "train.lr=0.05"], tmp_path))
+    found = newest()
+    history = mlflow.tracking.MlflowClient().get_metric_history(found.info.run_id, "val_mAP")
+    curve = sorted((m.step, m.value) for m in history)
+    assert [step for step, _ in curve] == [0, 2, 4, 6]
+    assert all(0 < value <= 1 for _, value in curve)  # a mean over folds of mAPs, not their sum
+    top = max(value for _, value in curve)
+    metrics = found.data.metrics
+    assert metrics["best_val_cv_mAP"] == metrics["best_val_mAP"] == top
+    assert metrics["best_epoch"] == metrics["epochs_run"] == next(step for step, value in curve if value == top)
+    assert metrics["selection_rounds"] == 3

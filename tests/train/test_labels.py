@@ -1,11 +1,13 @@
 """The label sources on the real annotations: what they give, and that they read only the objects asked for."""
 import dataclasses
+import re
 
 import numpy as np
 import pytest
 import torch
 
 from cg import data
+from cg.errors import ConfigError
 from cg.graph.soft_scores import best_room, soft_scores
 from cg.train.labels import HousekeepSoft, HousekeepTop, ReleasedLabels
 
@@ -55,3 +57,15 @@ def test_housekeep_labels_read_only_the_objects_asked_for(source, asked, monkeyp
     asked_rows = [notes.objects.index(n) for n in names[:5]]
     scrambled[:, asked_rows, :] = -scrambled[:, asked_rows, :]  # the objects asked for do matter
     assert not torch.equal(source(names, room, 17), before)
+
+
+@pytest.mark.parametrize("source, option", [(HousekeepTop(), "housekeep_top"), (HousekeepSoft(), "housekeep_soft")],
+                         ids=["top", "soft"])
+def test_an_object_no_annotator_placed_anywhere_is_named(source, option, asked, monkeypatch):
+    names, room = asked
+    notes = data.housekeep_annotations()
+    ranks = notes.ranks.copy()
+    ranks[:, notes.objects.index(names[3]), :] = -1  # every receptacle ranked implausible by everyone
+    monkeypatch.setattr(data, "housekeep_annotations", lambda: dataclasses.replace(notes, ranks=ranks))
+    with pytest.raises(ConfigError, match=re.escape(f"labels={option}: objects ['{names[3]}'] have no positive")):
+        source(names, room, 17)
