@@ -151,11 +151,14 @@ def test_images_from_a_synthetic_tree_to_a_prediction(user):
         assert user.tags(run["run_uuid"])["cg.split.test"] == str(2 * 12)  # 6 images -> 3:1:2
     user.run("python -m cg.report --out {}".format(user.home / "image-reports"))
     page = (user.home / "image-reports" / "images.md").read_text()
+    others = page.split("## Other configurations")[1]
     for table in ("Table II", "Table III", "Table IV"):
         section = page.split(table)[1].split("##")[0]
         rows = {line.split("|")[1].strip(): line for line in section.splitlines() if line.startswith("| ")}
-        assert "ViT (synthetic: random-init encoder)" in rows  # the generated runs, never as a plain ViT row
-        assert "not run: needs image features" in rows["RN50"]
+        # a 32-d random-init encoder is not the ViT-H/14 of the cell's command: listed, never in a cell
+        assert all("not run: needs image features" in rows[name] for name in ("ViT", "RN50", "ConvNeXt"))
+        said = next(line for line in others.splitlines() if line.startswith(f"- {table}, ViT: "))
+        assert "ran another configuration" in said and "`arch.dim=32` (recipe: 1024)" in said
     trained = next(r for r in image_runs if user.params(r["run_uuid"])["method"] == "clipgraphs"
                    and user.params(r["run_uuid"])["inference"] == "nodes")
     image = next((tree / sorted(p.name for p in tree.iterdir())[0]).iterdir())

@@ -98,6 +98,9 @@ def fill(client, exp):
     image = {"method": "zero_shot", "arch": "convnext", "features": "images", "protocol": "seen", "inference": "nodes"}
     log_run(client, exp, {**image, "seed": "0"}, {}, (TEST_OBJECTS, [0.6] * 6))
     log_run(client, exp, {**image, "seed": "0", "evaluate.ties": "pessimistic"}, {}, (TEST_OBJECTS, [0.1] * 6))
+    # Table II's RN50 cell from a store a random-init encoder wrote (features.source.store cannot change a config)
+    log_run(client, exp, {**image, "arch": "rn50", "seed": "0", "features.source.store": "/tmp/generated.safetensors"},
+            {}, (TEST_OBJECTS, [0.3] * 6), tags={"cg.features.random_init": "true"})
     study = parent(client, exp, "python -m cg.sweep sweeps/tk.yaml", role="sweep")
     client.log_text(study, "params:\n  loss.temperature: {type: float}\n  sampling.k: {type: int}\n", "sweep.yaml")
     for trial, t, k, val, test in TRIALS + [("1", "0.03", "20", 0.55, 0.2)]:
@@ -269,6 +272,8 @@ def test_image_cells_keep_to_their_command(reports):
     others = (reports[0] / "images.md").read_text().split("## Other configurations")[1].split("##")[0]
     assert "- Table II, ConvNeXt: 1 run with this cell's choices ran another configuration and is left out " \
         "(the newest: `evaluate.ties=pessimistic` (recipe: expected))." in others
+    assert cells(table2, "RN50 (synthetic: random-init encoder)")[1] == "0.300"  # its own cell, marked
+    assert not any(line.startswith("| RN50 |") or line.startswith("| RN50  ") for line in table2.splitlines())
 
 
 def test_table1_names_what_it_left_out(reports):
