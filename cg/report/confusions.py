@@ -1,24 +1,17 @@
 """Confusion of the top-1 room, read back from each run's ``test_confusion.csv`` artifact and summed over seeds."""
 from __future__ import annotations
 
-import io
-
-import mlflow
 import pandas as pd
-from mlflow.exceptions import MlflowException
 
 from cg.evaluate.figures import confusions_figure, png
+from cg.report.per_object import artifact_csv
 
 ARTIFACT = "test_confusion.csv"
 
 
 def run_confusion(run_id: str) -> pd.DataFrame | None:
     """``(R, R)`` counts of one run (rows the true room, columns the top-1 room); None without the artifact."""
-    try:
-        text = mlflow.artifacts.load_text(f"runs:/{run_id}/{ARTIFACT}")
-    except (MlflowException, OSError):  # an older run or a failed upload has no such artifact
-        return None
-    return pd.read_csv(io.StringIO(text), index_col=0)
+    return artifact_csv(run_id, ARTIFACT, index_col=0)
 
 
 def summed(runs: pd.DataFrame) -> tuple[pd.DataFrame | None, int]:

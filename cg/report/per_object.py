@@ -10,13 +10,20 @@ from mlflow.exceptions import MlflowException
 ARTIFACT = "test_per_object.csv"
 
 
-def run_ap(run_id: str) -> pd.Series | None:
-    """``object -> AP`` of one run (objects scored several times, e.g. per image, averaged); None without the artifact."""
+def artifact_csv(run_id: str, name: str, **read) -> pd.DataFrame | None:
+    """The CSV artifact ``name`` of one run (``read``: :func:`pandas.read_csv`'s options); None without it."""
     try:
-        text = mlflow.artifacts.load_text(f"runs:/{run_id}/{ARTIFACT}")
+        text = mlflow.artifacts.load_text(f"runs:/{run_id}/{name}")
     except (MlflowException, OSError):  # an older run or a failed upload has no such artifact
         return None
-    frame = pd.read_csv(io.StringIO(text), usecols=["object", "ap"])
+    return pd.read_csv(io.StringIO(text), **read)
+
+
+def run_ap(run_id: str) -> pd.Series | None:
+    """``object -> AP`` of one run (objects scored several times, e.g. per image, averaged); None without the artifact."""
+    frame = artifact_csv(run_id, ARTIFACT, usecols=["object", "ap"])
+    if frame is None:
+        return None
     return frame.groupby("object")["ap"].mean()
 
 
