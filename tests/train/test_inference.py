@@ -4,10 +4,12 @@ import pytest
 import torch
 from sklearn.manifold import TSNE
 
+from cg.features.sources import NodeFeatures
 from cg.graph.build import build_graph, isolated
 from cg.model.encoders import GCNEncoder
 from cg.train.artifacts import graph_embeddings, tsne_figure
 from cg.train.inference import affinities, embed_alone, object_scores, room_embeddings
+from cg.train.pipeline import Setup
 from tests.conftest import compose_config
 from tests.train.test_learning import toy
 
@@ -72,3 +74,18 @@ def test_the_tsne_figure_shows_every_node_once_coloured_by_room(setting):
         assert objects[r].get_sizes().tolist() == [8] and stars[r].get_sizes().tolist() == [160]
     assert [t.get_text() for t in axes.get_legend().get_texts()] == names
     assert tuple(figure.get_size_inches()) == (8, 7) and axes.get_position().x0 < 0.125  # laid out tight
+
+
+def test_queries_are_the_nodes_or_their_objects_text_rows():
+    node_object = torch.tensor([2, 0, 2, 1, 0, 2])  # image nodes of three objects, not in object order
+    x, text = torch.arange(12.0).reshape(6, 2), torch.tensor([[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]])
+    features = NodeFeatures(x, node_object, [None] * 6, torch.zeros(2, 2), text, ["cup", "fork", "iron"],
+                            ["bath", "hall"], "test")
+    s = Setup(features, None, torch.tensor([0, 1, 0]), np.eye(2, dtype=bool)[[0, 1, 0]])
+    nodes = torch.tensor([0, 2, 3])
+    rows, objects = s.queries(nodes, "nodes")
+    assert torch.equal(rows, x[[0, 2, 3]]) and objects.tolist() == [2, 2, 1]
+    rows, objects = s.queries(nodes, "text")  # one query per object the nodes belong to, its text embedding
+    assert objects.tolist() == [1, 2] and torch.equal(rows, text[[1, 2]])
+    with pytest.raises(ValueError, match="inference.query='image'"):
+        s.queries(nodes, "image")
