@@ -7,7 +7,8 @@ from cg.report import grids
 from cg.report.defaults import ablation_grids, options
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.report.plots import lines_png
+from cg.evaluate.figures import png
+from cg.report.plots import lines_figure
 from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import mean_std, per_seed, select
 
@@ -91,8 +92,8 @@ def figure_of(title: str, axis: str, cells: dict[str, pd.DataFrame]) -> dict[str
     """A numeric axis as lines: test and val mAP against its values (T on a log scale)."""
     curves = {"test mAP": curve(cells, "test_mAP"), "val mAP (selection)": curve(cells, "best_val_mAP")}
     name = f"ablation_{axis.replace('.', '_')}.png"
-    return {name: lines_png(curves, f"{axis} ({title.split(':')[0]})", f"{title}, other axes at the paper setting",
-                            log_x=axis == "loss.temperature")}
+    return {name: png(lines_figure(curves, f"{axis} ({title.split(':')[0]})", f"{title}, other axes at the paper "
+                                   "setting", log_x=axis == "loss.temperature"))}
 
 
 def section(inputs: Inputs, title: str, axis: str) -> tuple[str, list[pd.DataFrame], list[str], dict[str, bytes]]:

@@ -9,7 +9,8 @@ import pandas as pd
 from cg.report.defaults import grid_axes
 from cg.report.markdown import fmt, fmt_mean_std, table
 from cg.report.page import Inputs
-from cg.report.plots import heatmaps_png
+from cg.evaluate.figures import png
+from cg.report.plots import heatmaps_figure
 from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import ParentRun, mean_std, select
 
@@ -51,7 +52,7 @@ def heatmaps(runs: pd.DataFrame, axes: list[str]) -> dict[str, bytes]:
             grid = runs.pivot_table(index=f"params.{rows}", columns=f"params.{columns}",
                                     values=f"metrics.{metric}", aggfunc="mean")
             panels.append((f"{label}: {rows} x {columns}", grid.rename_axis(index=rows, columns=columns)))
-    return {"ablation_full_grid.png": heatmaps_png(panels, "The full grid, averaged over the other axes")}
+    return {"ablation_full_grid.png": png(heatmaps_figure(panels, "The full grid, averaged over the other axes"))}
 
 
 def grid_runs(runs: pd.DataFrame, axes: list[str]) -> tuple[pd.DataFrame, str]:

@@ -1,15 +1,16 @@
-"""The report's figures as deterministic PNG bytes (Agg on a figure of its own, no pyplot state): ablation curves,
-grid heatmaps, grouped bars with intervals. The sweeps' Optuna figures are in ``cg.report.plots_sweep``."""
+"""The report's figures, each on a figure of its own (Agg, no pyplot state; ``cg.evaluate.figures.png`` writes
+its deterministic bytes): ablation curves, grid heatmaps, grouped bars with intervals. The sweeps' Optuna figures are in ``cg.report.plots_sweep``."""
 from __future__ import annotations
 
 import matplotlib
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from cg.evaluate.figures import new_figure, png
+from cg.evaluate.figures import new_figure
 
-def lines_png(curves: dict[str, pd.DataFrame], x_label: str, title: str, log_x: bool = False) -> bytes:
+def lines_figure(curves: dict[str, pd.DataFrame], x_label: str, title: str, log_x: bool = False) -> Figure:
     """Mean ± std over seeds against an axis' values; ``curves``: name -> frame with columns x, mean, std, n."""
     figure = new_figure(6, 3.6)
     ax = figure.subplots()
@@ -24,10 +25,10 @@ def lines_png(curves: dict[str, pd.DataFrame], x_label: str, title: str, log_x: 
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     figure.tight_layout()
-    return png(figure)
+    return figure
 
 
-def heatmaps_png(panels: list[tuple[str, pd.DataFrame]], title: str) -> bytes:
+def heatmaps_figure(panels: list[tuple[str, pd.DataFrame]], title: str) -> Figure:
     """One heatmap per ``(title, rows x columns table of values)``, each cell written out."""
     figure = new_figure(5.2 * len(panels), 4.4)
     for ax, (name, grid) in zip(figure.subplots(1, len(panels), squeeze=False)[0], panels):
@@ -43,11 +44,11 @@ def heatmaps_png(panels: list[tuple[str, pd.DataFrame]], title: str) -> bytes:
         figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
     figure.suptitle(title)
     figure.tight_layout()
-    return png(figure)
+    return figure
 
 
-def bars_png(panels: list[tuple[str, pd.DataFrame]], groups: list[str], bars: list[str], y_label: str,
-             title: str) -> bytes:
+def bars_figure(panels: list[tuple[str, pd.DataFrame]], groups: list[str], bars: list[str], y_label: str,
+             title: str) -> Figure:
     """Grouped bars with asymmetric error bars, one panel per ``(title, frame)`` stacked vertically.
 
     A frame has one row per drawn bar: ``group`` (one of ``groups``, the x ticks in order), ``bar`` (one of
@@ -73,4 +74,4 @@ def bars_png(panels: list[tuple[str, pd.DataFrame]], groups: list[str], bars: li
     figure.legend(handles=[Patch(color=colours[b], label=b) for b in bars], loc="center right", fontsize=7)
     figure.suptitle(title)
     figure.subplots_adjust(left=0.05, right=0.68, top=0.9, bottom=0.08, hspace=0.35)
-    return png(figure)
+    return figure

@@ -7,7 +7,8 @@ import pandas as pd
 from cg.report.confusions import confusions_png
 from cg.report.markdown import fmt_mean_std, signed, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.report.plots import bars_png
+from cg.evaluate.figures import png
+from cg.report.plots import bars_figure
 from cg.report.recipes import other_configurations
 from cg.report.runs import mean_std
 from cg.report.stats import RESAMPLES, SEED
@@ -124,8 +125,8 @@ def figure_of(house: dict, nested: dict, ap_cache: dict) -> dict[str, bytes]:
     if not drawn:
         return {}
     bars = [name(s) for s in SYSTEMS if name(s) in drawn]
-    return {FIGURE: bars_png([p for p in panels if not p[1].empty], [label for label, _ in COLUMNS], bars,
-                             "test mAP (95% bootstrap CI)", "Unseen categories: test mAP by backbone")}
+    return {FIGURE: png(bars_figure([p for p in panels if not p[1].empty], [label for label, _ in COLUMNS], bars,
+                                    "test mAP (95% bootstrap CI)", "Unseen categories: test mAP by backbone"))}
 
 
 def figure_section() -> str:
