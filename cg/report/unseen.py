@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from cg.report.confusions import confusions_png
-from cg.report.markdown import fmt_mean_std, signed, table
+from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.evaluate.figures import png
 from cg.report.plots import bars_figure
@@ -55,18 +55,19 @@ def build(inputs: Inputs) -> Page:
     nested_gains = {key: versus(runs, nested[(0, key[1])], cache) for key, runs in nested.items()
                     if key[0] and not runs.empty}
     tables = [
-        ("Housekeep's split: test mAP", "mean ± std over seeds (the seed moves the cv folds and any training)",
-         lambda i, a: fmt_mean_std(mean_std(house[(i, a)], "test_mAP")), house),
+        ("Housekeep's split: test mAP",
+         "mean ± std over seeds (the seed moves the cv folds and any training; one seed: its value)",
+         lambda i, a: fmt_seeds(mean_std(house[(i, a)], "test_mAP")), house),
         ("Housekeep's split: test mAP gain over zero-shot",
          "mean over the 132 test objects of the per-object AP difference (each side averaged over its seeds), "
          "Wilcoxon signed-rank p, two-sided", lambda i, a: _gain(gains.get((i, a))), house),
         ("Housekeep's split: selection score", "val mAP (val) or mean held-out fold mAP (cv) of the chosen "
          "setting, train and val objects only: what chose it, not a test number",
-         lambda i, a: fmt_mean_std(mean_std(house[(i, a)], "best_val_mAP")), house),
+         lambda i, a: fmt_seeds(mean_std(house[(i, a)], "best_val_mAP")), house),
         (f"Nested cross-validation: test mAP over {FOLDS} outer folds",
          f"all 269 objects in {FOLDS} seeded folds, each fold the test objects once (val: the next fold); settings "
-         "chosen inside by the method's own selection; mean ± std over (fold seed, fold) runs",
-         lambda i, a: fmt_mean_std(fold_stats(nested[(i, a)])), nested),
+         "chosen inside by the method's own selection; mean ± std over (fold seed, fold) runs (one: its value)",
+         lambda i, a: fmt_seeds(fold_stats(nested[(i, a)])), nested),
         ("Nested cross-validation: test mAP gain over zero-shot",
          "paired over every object tested (all 269 once a fold seed's five folds ran), Wilcoxon p",
          lambda i, a: _gain(nested_gains.get((i, a))), nested),

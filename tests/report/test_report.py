@@ -47,7 +47,7 @@ def test_report_cells_from_known_runs(tracking_uri, tmp_path):
     rows = {c[0]: c for c in ([x.strip() for x in line.strip().strip("|").split("|")]
                               for line in test_map.splitlines() if line.startswith("| "))}
     assert rows["method"][2] == "ViT-H/14"
-    assert rows["zero-shot CLIP"][2] == "0.450 ± 0.000 (n=1)"
+    assert rows["zero-shot CLIP"][2] == "0.450"  # one run: its value, no ± 0.000 (n=1)
     assert rows["CLIPGraphs as published (gcn)"][2] == "0.400 ± 0.100 (n=3)"
 
 

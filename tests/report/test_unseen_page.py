@@ -39,7 +39,8 @@ def log_confusion(client, run_id, counts, rooms=ROOMS):
 
 
 def fill(client, exp):
-    zero = log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO))
+    zero = log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO),
+                   tags={"cg.annotation_gt.agree": "120", "cg.annotation_gt.n": "269"})
     log_confusion(client, zero, CONFUSION["zero"])
     for seed, ap in enumerate(WISE_CV):
         log_run(client, exp, {**BASE, "method": "wise", "selection": "cv", "seed": str(seed)},
@@ -107,14 +108,14 @@ def gain(a, b):
 
 def test_housekeep_cells_are_the_seed_means_of_their_own_configuration(page):
     means = [np.mean(ap) for ap in WISE_CV]
-    assert cell(page, "Housekeep's split: test mAP", "zero-shot CLIP") == f"{np.mean(ZERO):.3f} ± 0.000 (n=1)"
+    assert cell(page, "Housekeep's split: test mAP", "zero-shot CLIP") == f"{np.mean(ZERO):.3f}"  # one run: its value
     assert cell(page, "Housekeep's split: test mAP", "WiSE-FT / cv") == \
         f"{np.mean(means):.3f} ± {np.std(means, ddof=1):.3f} (n=2)"
     assert cell(page, "Housekeep's split: selection score", "WiSE-FT / cv") == "0.750 ± 0.071 (n=2)"
-    assert cell(page, "Housekeep's split: test mAP", "anchored prototypes / val") == "0.500 ± 0.000 (n=1)"
+    assert cell(page, "Housekeep's split: test mAP", "anchored prototypes / val") == "0.500"
     # the Housekeep-label runs have their own row; the nested folds never enter a Housekeep cell
     assert cell(page, "Housekeep's split: test mAP", "anchored prototypes, Housekeep labels (one room)") == \
-        "0.100 ± 0.000 (n=1)"
+        "0.100"
     assert cell(page, "Housekeep's split: test mAP", REC) == f"{np.mean(RECOMMENDED[0]):.3f} ± 0.000 (n=2)"
 
 
@@ -170,6 +171,12 @@ def test_the_verdict_puts_both_protocols_side_by_side(page):
     # 6 Housekeep test objects (one tie) cannot reach p < 0.05; the 10 nested objects do
     assert (f"- {REC} (cv): gain over zero-shot on vit/rn50/convnext: Housekeep's split {house:+.3f}, "
             f"nested CV {nested:+.3f}; significant in both on 0 of 1 backbones.") in verdict
+
+
+def test_the_annotations_agreement_with_the_truth_is_reported(page):
+    part = section(page, "Annotations vs the released ground truth")
+    assert "equals the released ground truth (`all_obj_rel.npy`, which every metric here uses) for 120 of 269 " \
+        "objects (44.6%)." in part
 
 
 def test_the_near_miss_is_an_other_configuration(page):
