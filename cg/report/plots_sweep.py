@@ -65,22 +65,25 @@ def history_png(study: optuna.Study, objective: str, title: str) -> bytes:
     return _png(draw, (8, 4.2))
 
 
-def contour_png(study: optuna.Study, params: tuple[str, str], objective: str, title: str) -> bytes:
+def contour_axes(study: optuna.Study, params: tuple[str, str], objective: str, title: str) -> Axes:
     """Optuna's contour of ``objective`` over two numeric params (complete trials, black dots), the pruned
-    trials as grey crosses where they were; x: the first of the two in sorted order, as Optuna puts it."""
+    trials as grey crosses where they were; x: the first of the two in sorted order, as Optuna puts it.
+    Draws through pyplot: call it inside :func:`_png`'s context."""
     x, y = sorted(params)
+    ax = plot_contour(study, params=list(params), target_name=objective)
+    pruned = [t for t in study.get_trials(deepcopy=False, states=(TrialState.PRUNED,))
+              if x in t.params and y in t.params]
+    ax.scatter([t.params[x] for t in pruned], [t.params[y] for t in pruned], label="pruned", **PRUNED)
+    # Optuna's axes span the complete trials; widen them so pruned trials outside that span show
+    _include(ax.get_xlim, ax.set_xlim, ax.get_xscale(), [t.params[x] for t in pruned])
+    _include(ax.get_ylim, ax.set_ylim, ax.get_yscale(), [t.params[y] for t in pruned])
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_minor_formatter(NullFormatter())  # a widened log axis labels every minor tick otherwise
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title)
+    return ax
 
-    def draw() -> Axes:
-        ax = plot_contour(study, params=list(params), target_name=objective)
-        pruned = [t for t in study.get_trials(deepcopy=False, states=(TrialState.PRUNED,))
-                  if x in t.params and y in t.params]
-        ax.scatter([t.params[x] for t in pruned], [t.params[y] for t in pruned], label="pruned", **PRUNED)
-        # Optuna's axes span the complete trials; widen them so pruned trials outside that span show
-        _include(ax.get_xlim, ax.set_xlim, ax.get_xscale(), [t.params[x] for t in pruned])
-        _include(ax.get_ylim, ax.set_ylim, ax.get_yscale(), [t.params[y] for t in pruned])
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_minor_formatter(NullFormatter())  # a widened log axis labels every minor tick otherwise
-        ax.legend(loc="best", fontsize="small")
-        ax.set_title(title)
-        return ax
-    return _png(draw, (6.4, 5))
+
+def contour_png(study: optuna.Study, params: tuple[str, str], objective: str, title: str) -> bytes:
+    """:func:`contour_axes` as PNG bytes."""
+    return _png(lambda: contour_axes(study, params, objective, title), (6.4, 5))

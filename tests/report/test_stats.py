@@ -3,9 +3,13 @@ import math
 
 import numpy as np
 import pandas as pd
+import pytest
 from scipy.stats import wilcoxon
 
-from cg.report.stats import bootstrap_mean_ci, paired, paired_test, wilcoxon_signed_rank
+from cg.report.significance import result_cells
+from cg.report.stats import PairedTest, bootstrap_mean_ci, paired, paired_test, wilcoxon_signed_rank
+from cg.report.unseen import _significant
+from cg.report.unseen_cells import Versus
 
 
 def test_paired_aligns_by_object_name_and_drops_unshared():
@@ -65,3 +69,21 @@ def test_the_best_language_encoder_breaks_a_tie_by_the_order_listed():
     assert best_encoder(runs, ("vit", "rn50", "glove")) == "vit"
     assert best_encoder(runs, ("rn50", "vit", "glove")) == "rn50"
     assert best_encoder(runs, ("glove",)) == "glove" and best_encoder(runs.iloc[0:0], ("vit",)) is None
+
+
+def _paired(mean_diff: float, ci: tuple[float, float], p: float):
+    return PairedTest(n=6, nonzero=5, mean_a=0.5 + mean_diff, mean_b=0.5, mean_diff=mean_diff, ci=ci, statistic=2.0, p=p)
+
+
+@pytest.mark.parametrize("ci, excludes", [((0.1, 0.3), "yes"), ((-0.3, -0.1), "yes"), ((-0.1, 0.2), "no"),
+                                          ((0.0, 0.2), "no")])
+def test_the_interval_excludes_zero_only_when_both_ends_are_on_one_side(ci, excludes):
+    cells = result_cells(_paired(0.1, ci, 0.01))
+    assert cells["CI excludes 0"] == excludes and cells["95% CI of Δ"] == f"[{ci[0]:+.3f}, {ci[1]:+.3f}]"
+
+
+@pytest.mark.parametrize("mean_diff, p, beats", [(0.01, 0.01, True), (0.0, 0.01, False), (-0.01, 0.01, False),
+                                                 (0.01, 0.05, False)])
+def test_beats_needs_a_positive_mean_gain_and_p_below_005(mean_diff, p, beats):
+    assert _significant(Versus(_paired(mean_diff, (-0.1, 0.1), p), runs=5)) is beats
+    assert not _significant(Versus(None, runs=0)) and not _significant(None)

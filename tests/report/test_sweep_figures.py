@@ -5,13 +5,14 @@ import warnings
 import matplotlib
 import mlflow
 import optuna
+from matplotlib import pyplot as plt
 import pytest
 from mlflow.tracking import MlflowClient
 from optuna.distributions import FloatDistribution, IntDistribution
 from optuna.trial import TrialState
 
 from cg.report.__main__ import main
-from cg.report.plots_sweep import contour_png, history_png
+from cg.report.plots_sweep import contour_axes, contour_png, history_png
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.sweep_study import optuna_study, pruned_runs, study_spec, swept
 from cg.report.sweeps import trials_of
@@ -125,3 +126,18 @@ def test_the_page_embeds_both_figures_and_counts_the_pruned_trials(store):
     assert "the 2 pruned trials as grey crosses" in page
     assert "- `python -m cg.sweep sweeps/tk.yaml`: parent run, 4 of its runs used here" in page
     assert "| other " not in page  # the other study has no finished trial, so no row of its own
+
+
+def test_the_contour_widens_its_axes_to_the_pruned_trials_outside_the_complete_ones(store):
+    study = rebuilt(store[1])
+    with matplotlib.rc_context(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        ax = contour_axes(study, ("sampling.k", "loss.temperature"), "best_val_mAP", "t")
+        try:  # x: loss.temperature (log), y: sampling.k, as Optuna sorts them
+            (low_x, high_x), (low_y, high_y) = ax.get_xlim(), ax.get_ylim()
+            pruned = ax.collections[-1].get_offsets()
+            assert sorted(map(tuple, pruned.tolist())) == [(0.02, 3.0), (0.9, 60.0)]
+            assert ax.get_xscale() == "log" and low_x < 0.02 and high_x > 0.9 and low_y < 3 and high_y > 60
+            assert ax.get_title() == "t" and "pruned" in [t.get_text() for t in ax.get_legend().get_texts()]
+        finally:
+            plt.close(ax.figure)

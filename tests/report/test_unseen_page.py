@@ -11,7 +11,7 @@ from cg.report.confusions import summed
 from cg.report.defaults import paper_defaults
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.unseen_cells import RECOMMENDED as RECOMMENDED_SYSTEM
-from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, housekeep_runs, interval
+from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, System, housekeep_runs, interval
 from tests.conftest import new_store
 from tests.report.test_pages import cells, log_run
 
@@ -246,3 +246,14 @@ def test_summed_aligns_rooms_by_name(tmp_path):
     total, n = summed(pd.DataFrame({"run_id": [first, second]}))
     assert n == 2 and list(total.index) == list(total.columns) == ["kitchen", "bathroom", "garage"]
     assert total.to_numpy().tolist() == [[7, 2, 0], [3, 9, 1], [0, 2, 7]]
+
+
+def test_each_rows_command_names_what_sets_it_apart():
+    housekeep_top = next(s for s in SYSTEMS if s.label.endswith("Housekeep labels (one room)"))
+    assert housekeep_top.command("vit") == "python -m cg.run method=prototypes labels=housekeep_top selection=cv arch=vit"
+    released = System("released labels", {"method": "prototypes", "labels": "released"}, "cv")
+    assert released.command("rn50") == "python -m cg.run method=prototypes selection=cv arch=rn50"  # the default
+    assert RECOMMENDED_SYSTEM.command("convnext", nested=True) == \
+        "python -m cg.run +experiment=ours_unseen arch=convnext protocol.split.folds=5 protocol.split.fold=F"
+    assert SYSTEMS[1].command("vit") == "python -m cg.run model=gcn arch=vit" and ZERO_SHOT.command("vit") == \
+        "python -m cg.run method=zero_shot arch=vit"
