@@ -1,9 +1,11 @@
 """A report cell takes a run only when its whole config is the cell's recipe (seeds, paths and progress aside)."""
 from __future__ import annotations
 
+import pandas as pd
 from mlflow.tracking import MlflowClient
+from omegaconf import OmegaConf
 
-from cg.report.recipes import differences, matching, near_misses, recipe
+from cg.report.recipes import differences, interpolated, matching, near_misses, recipe
 from cg.report.runs import load_runs
 from cg.run import run
 from tests.conftest import compose_config
@@ -43,3 +45,20 @@ def test_a_near_miss_is_another_configuration(tracking_uri):
     assert other_arch not in set(near_misses(runs, cell, ("method", "arch", "model")).run_id)
     free = matching(runs, cell, free=("arch",))
     assert set(free.run_id) == {exact, other_arch}  # a free group may take any value
+
+
+def test_differences_name_keys_only_one_side_has():
+    cell = recipe(("arch=vit",))
+    run = pd.Series({f"params.{k}": v for k, v in cell.params.items()} | {"params.train.clip": "1.0"})
+    assert differences(run, cell) == ["`train.clip=1.0` (recipe: None)"]
+    missing = run.drop(["params.train.clip", "params.train.epochs"])
+    assert differences(missing, cell) == ["`train.epochs=None` (recipe: 300)"]
+
+
+def test_relative_interpolations_point_where_omegaconf_resolves_them():
+    task = OmegaConf.create({"seed": 7, "a": {"y": 2, "b": {"x": 1, "c": {"x": 3, "same": "${.x}", "up": "${..x}",
+                                                                         "top": "${...y}", "root": "${seed}"}}}})
+    found = interpolated(task)
+    assert found == {"a.b.c.same": "a.b.c.x", "a.b.c.up": "a.b.x", "a.b.c.top": "a.y", "a.b.c.root": "seed"}
+    for key, source in found.items():  # each source holds the value OmegaConf resolves the key to
+        assert OmegaConf.select(task, key) == OmegaConf.select(task, source)

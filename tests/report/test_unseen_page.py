@@ -60,6 +60,10 @@ def fill(client, exp):
             (TEST, [0.5] * 6))
     log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "labels": "housekeep_top", "seed": "0"},
             {}, (TEST, [0.1] * 6))
+    # the published recipe, and a grid run with another loss: the ablations' run, not an other configuration here
+    published = {**{k: str(v) for k, v in paper_defaults().items()}, **BASE, "selection": "val", "seed": "0"}
+    log_run(client, exp, published, {"best_val_mAP": 0.4}, (TEST, [0.25] * 6))
+    log_run(client, exp, {**published, "loss": "triplet"}, {"best_val_mAP": 0.5}, (TEST, [0.05] * 6))
     for fold in range(5):
         objects = [o for o in ALL if FOLD_OF[o] == fold]
         nested = {**BASE, "protocol.split.folds": "5", "protocol.split.fold": str(fold), "seed": "0"}
@@ -113,6 +117,7 @@ def test_housekeep_cells_are_the_seed_means_of_their_own_configuration(page):
         f"{np.mean(means):.3f} ± {np.std(means, ddof=1):.3f} (n=2)"
     assert cell(page, "Housekeep's split: selection score", "WiSE-FT / cv") == "0.750 ± 0.071 (n=2)"
     assert cell(page, "Housekeep's split: test mAP", "anchored prototypes / val") == "0.500"
+    assert cell(page, "Housekeep's split: test mAP", "CLIPGraphs as published (gcn)") == "0.250"  # not the triplet run
     # the Housekeep-label runs have their own row; the nested folds never enter a Housekeep cell
     assert cell(page, "Housekeep's split: test mAP", "anchored prototypes, Housekeep labels (one room)") == \
         "0.100"
