@@ -61,6 +61,7 @@ def test_fetch_over_http(http_server: Callable[[Path], str], tmp_path: Path, dat
 def test_fetch_from_file_url(small_mirror: SmallMirror, tmp_path: Path) -> None:
     written = fetch(source=small_mirror.root.as_uri(), dest=tmp_path / "cache", manifest=small_mirror.manifest, progress=False)
     assert [p.relative_to(tmp_path / "cache").as_posix() for p in written] == [e.path for e in small_mirror.manifest]
+    assert {oct(p.stat().st_mode & 0o777) for p in written} == {"0o644"}  # readable like any download, not 0600
 
 
 def _break(path: Path, how: str) -> None:

@@ -60,3 +60,13 @@ def test_scores_missing_a_room(data_env: Path, monkeypatch: pytest.MonkeyPatch, 
     monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel.endswith("or_scores.npy") else real(rel))
     with pytest.raises(DataError, match=r"or_scores.npy: field 'rooms' lacks \['bathroom'\]"):
         housekeep_scores("glove-cm")
+
+
+def test_scores_without_one_field_are_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    fake = tmp_path / "or_scores.npy"
+    np.save(fake, np.array({"scores": np.zeros((269, 17)), "objects": objects()}, dtype=object), allow_pickle=True)
+    real = housekeep.require
+    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel.endswith("or_scores.npy") else real(rel))
+    with pytest.raises(DataError, match=r"or_scores.npy: expected a dict with keys \['scores', 'objects', 'rooms'\], "
+                                        r"found \['objects', 'scores'\]"):
+        housekeep_scores("glove-cm")

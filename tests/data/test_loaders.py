@@ -70,6 +70,27 @@ def test_feature_files_are_not_mirrored(data_env: Path) -> None:
         feature_file("clipgraphs/objects.txt")
 
 
+@pytest.mark.parametrize("change, message", [
+    (lambda names: names + ["flying_carpet"], r"not in clipgraphs/objects.txt: \['flying_carpet'\]; objects with no room: \[\]"),
+    (lambda names: names[1:], r"not in clipgraphs/objects.txt: \[\]; objects with no room: \['action_figure'\]"),
+], ids=["one-unknown", "one-missing"])
+def test_ground_truth_with_only_an_unknown_or_only_a_missing_object(data_env: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                   tmp_path: Path, change, message) -> None:
+    _fake_ground_truth(monkeypatch, tmp_path, {"kitchen": change(objects())})
+    with pytest.raises(DataError, match=message):
+        ground_truth()
+
+
+def test_a_checkpoint_with_one_value_not_a_tensor_is_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch,
+                                                             tmp_path: Path) -> None:
+    fake = tmp_path / "model2.pth"
+    torch.save({"conv1.lin.weight": torch.zeros(2, 2), "note": "trained for 300 epochs"}, fake)
+    real = loaders.require
+    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.CHECKPOINT_FILE else real(rel))
+    with pytest.raises(DataError, match="model2.pth: expected a state dict of str -> Tensor, found dict"):
+        released_checkpoint()
+
+
 def _fake_ground_truth(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, mapping: dict) -> None:
     """Serve ``mapping`` as all_obj_rel.npy; other files come from the real cache."""
     fake = tmp_path / "all_obj_rel.npy"
