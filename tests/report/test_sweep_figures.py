@@ -1,5 +1,6 @@
 """The sweeps page's Optuna figures from a real MLflow store holding finished and pruned (KILLED) trials:
 the in-memory study keeps the pruned trials with their per-epoch val mAP, and the figures draw them."""
+import io
 import warnings
 
 import matplotlib
@@ -10,6 +11,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 from optuna.distributions import FloatDistribution, IntDistribution
 from optuna.trial import TrialState
+from PIL import Image
 
 from cg.report.__main__ import main
 from cg.report.plots_sweep import contour_axes, contour_png, history_png
@@ -107,6 +109,7 @@ def test_the_pruned_trials_change_both_figures_and_optuna_leaves_no_trace(store)
     assert not [w for w in caught if issubclass(w.category, optuna.exceptions.ExperimentalWarning)]
     assert dict(matplotlib.rcParams) == before  # Optuna's ggplot style stayed inside the figure
     assert all(png.startswith(b"\x89PNG") for png in drawn)
+    assert [Image.open(io.BytesIO(png)).size for png in drawn] == [(800, 420), (640, 500)]  # inches x 100 dpi
     assert drawn[0] != without[0] and drawn[1] != without[1]  # the pruned trials are drawn in both
     assert drawn == [history_png(full, "best_val_mAP", "t"), contour_png(full, pair, "best_val_mAP", "t")]
 
