@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import yaml
 import pytest
 
 from cg.data import (
@@ -70,3 +71,14 @@ def test_scores_without_one_field_are_refused(data_env: Path, monkeypatch: pytes
     with pytest.raises(DataError, match=r"or_scores.npy: expected a dict with keys \['scores', 'objects', 'rooms'\], "
                                         r"found \['objects', 'scores'\]"):
         housekeep_scores("glove-cm")
+
+
+def test_an_object_in_two_splits_is_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    split = housekeep_split()
+    moved = {**split, "val": [*split["val"], split["train"][0]]}  # in train and in val: twice, not more
+    fake = tmp_path / "splits.yaml"
+    fake.write_text(yaml.safe_dump({"objects": moved}))
+    real = housekeep.require
+    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel == housekeep.SPLITS_FILE else real(rel))
+    with pytest.raises(DataError, match=rf"in two splits \['{split['train'][0]}'\], in none \[\]"):
+        housekeep_split()

@@ -10,6 +10,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 from optuna.trial import TrialState
 
+import cg.sweep.study
 from cg.sweep import load_spec, run_study
 from cg.sweep.__main__ import main
 from cg.sweep.parent import Tracking
@@ -61,6 +62,18 @@ def test_a_sweep_feeds_the_pruner_nests_its_runs_and_prints_the_best_config_last
                          quick=False)
     assert cfg.loss.temperature == pytest.approx(float(best_run.data.params["loss.temperature"]))
     assert cfg.sampling.k == int(best_run.data.params["sampling.k"]) and cfg.train.epochs == 6
+
+
+def test_export_also_writes_the_best_config_into_conf_experiment(real_data, tracking_uri, tiny_spec, options,
+                                                                  tmp_path, monkeypatch, capsys):
+    conf = tmp_path / "conf"  # the project's conf/ stays untouched: the export goes to a stand-in
+    monkeypatch.setattr(cg.sweep.study, "CONF", conf)
+    assert main([str(tiny_spec), "--dir", str(options.directory), "--n-trials", "2", "--export"]) == 0
+    exported, own = conf / "experiment" / "best_tiny.yaml", options.directory / "experiment" / "sweep_best_tiny.yaml"
+    assert capsys.readouterr().out.strip().splitlines()[-1] == str(exported)
+    assert "# Rerun: python -m cg.run +experiment=best_tiny\n" in exported.read_text()
+    body = lambda path: [line for line in path.read_text().splitlines() if not line.startswith("#")]
+    assert own.is_file() and body(exported) == body(own)  # the same best config, found from conf/ itself
 
 
 def test_a_pruned_trial_ends_killed_at_the_report_that_pruned_it(real_data, tracking_uri, tiny_spec, options):
