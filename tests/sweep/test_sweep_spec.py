@@ -53,6 +53,7 @@ def test_a_categorical_parameter_and_a_step_load(tmp_path):
     ("low: 0.01, high: 50.0, log: true", "low: 0.0, high: 50.0, log: true", "a log distribution needs low > 0"),
     ("{name: random, seed: 0}", "{name: grid}", "sampler.name: expected one of"),
     ("{name: random, seed: 0}", "{name: random, seed: 0, bogus: 1}", "sampler.bogus: unknown key"),
+    ("{name: random, seed: 0}", "random", "sampler: expected a mapping with a name"),
     ("{type: int, low: 1, high: 16}", "{type: categorical, choices: []}",
      r"params.sampling.k.choices: expected a non-empty list of scalars"),
     ("{type: int, low: 1, high: 16}", "{type: categorical, choices: [[1, 2]]}",
