@@ -54,6 +54,7 @@ def test_a_categorical_parameter_and_a_step_load(tmp_path):
     ("{name: random, seed: 0}", "{name: grid}", "sampler.name: expected one of"),
     ("{name: random, seed: 0}", "{name: random, seed: 0, bogus: 1}", "sampler.bogus: unknown key"),
     ("{name: random, seed: 0}", "random", "sampler: expected a mapping with a name"),
+    ("overrides: [", "overrides: [5, ", "overrides: expected a list of key=value Hydra overrides"),
     ("{type: int, low: 1, high: 16}", "{type: categorical, choices: []}",
      r"params.sampling.k.choices: expected a non-empty list of scalars"),
     ("{type: int, low: 1, high: 16}", "{type: categorical, choices: [[1, 2]]}",
@@ -90,3 +91,12 @@ def test_a_study_name_is_a_plain_word(tiny_spec, tmp_path, name):
     with pytest.raises(SweepSpecError, match="study name .*: expected letters, digits"):
         run_study(load_spec(tiny_spec), SweepOptions(study_name=name or " ", directory=tmp_path / "study"))
     assert not (tmp_path / "study").exists()
+
+
+def test_the_heartbeat_defaults_to_5_s_and_a_20_s_grace(tmp_path):
+    text = tiny_with("heartbeat: {interval: 1, grace_period: 6}  # a loaded machine delays beats by seconds\n", "")
+    assert "heartbeat" not in text
+    assert load_spec(write(tmp_path, text)).heartbeat == {"interval": 5, "grace_period": 20}
+    for given, want in (("grace_period: 30", {"interval": 5, "grace_period": 30}),
+                        ("interval: 2", {"interval": 2, "grace_period": 20})):  # a key left out takes its default
+        assert load_spec(write(tmp_path, tiny_with("interval: 1, grace_period: 6", given))).heartbeat == want
