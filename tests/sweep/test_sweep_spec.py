@@ -7,6 +7,7 @@ import pytest
 
 from cg.sweep import SweepSpecError, load_spec
 from cg.sweep.compose import check_space
+from cg.sweep.__main__ import main
 from tests.conftest import ROOT
 from tests.sweep.conftest import TINY
 
@@ -103,3 +104,9 @@ def test_the_heartbeat_defaults_to_5_s_and_a_20_s_grace(tmp_path):
     for given, want in (("grace_period: 30", {"interval": 5, "grace_period": 30}),
                         ("interval: 2", {"interval": 2, "grace_period": 20})):  # a key left out takes its default
         assert load_spec(write(tmp_path, tiny_with("interval: 1, grace_period: 6", given))).heartbeat == want
+
+
+def test_the_cli_reads_its_arguments_from_the_command_line(tiny_spec, monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["cg.sweep", "--n-trials", "-1", str(tiny_spec)])
+    assert main() == 2
+    assert capsys.readouterr().err == "error: --n-trials -1: expected >= 0\n"
