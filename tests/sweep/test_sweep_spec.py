@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from cg.sweep import SweepSpecError, load_spec
-from cg.sweep.compose import check_space
 from cg.sweep.__main__ import main
+from cg.sweep.compose import check_space
 from tests.conftest import ROOT
 from tests.sweep.conftest import TINY
 
