@@ -3,11 +3,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import optuna
 import pytest
+from optuna.distributions import FloatDistribution
 
 from cg.sweep import SweepSpecError, load_spec
 from cg.sweep.__main__ import main
 from cg.sweep.compose import check_space
+from cg.sweep.study import _Progress
 from tests.conftest import ROOT
 from tests.sweep.conftest import TINY
 
@@ -110,3 +113,15 @@ def test_the_cli_reads_its_arguments_from_the_command_line(tiny_spec, monkeypatc
     monkeypatch.setattr("sys.argv", ["cg.sweep", "--n-trials", "-1", str(tiny_spec)])
     assert main() == 2
     assert capsys.readouterr().err == "error: --n-trials -1: expected >= 0\n"
+
+
+def test_a_progress_line_says_what_a_trial_tried_got_and_took(tiny_spec, monkeypatch):
+    clock = iter([100.0, 112.5, 112.5])  # started, then the trial's end (read twice)
+    monkeypatch.setattr("cg.sweep.study.time.monotonic", lambda: next(clock))
+    lines = []
+    progress = _Progress(load_spec(tiny_spec), 4, lines.append)
+    study = optuna.create_study(direction="maximize")
+    study.add_trial(optuna.trial.create_trial(params={"loss.temperature": 0.12345},
+                                              distributions={"loss.temperature": FloatDistribution(0.01, 1.0)}, value=0.5))
+    progress(study, study.trials[0])
+    assert lines == ["[1/4] trial 0 best_val_mAP 0.5000 | loss.temperature=0.1235 | best 0.5000 (trial 0) | 12.5 s"]
