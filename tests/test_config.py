@@ -113,3 +113,12 @@ def test_out_of_range_values_are_named(override, message, tmp_path):
 ])
 def test_a_value_at_its_minimum_is_accepted(override, tmp_path):
     validate(compose_config(override.split(), tmp_path))
+
+
+def test_debug_fast_is_short_and_logs_to_a_scratch_store_of_its_own(tmp_path):
+    cfg = compose_config(["debug=fast"], tmp_path, quick=False)
+    validate(cfg)
+    assert (cfg.train.epochs, cfg.train.tsne, cfg.train.progress) == (5, False, False)
+    assert cfg.tracking.experiment == "debug"  # never "clipgraphs", the experiment every report reads
+    assert cfg.tracking.uri == f"sqlite:///{cfg.paths.output_dir}/debug/mlflow.db"
+    assert cfg.hydra.runtime.choices["debug"] == "fast"
