@@ -63,10 +63,9 @@ def result_line(tracker: Tracker, metrics: dict[str, float], uri: str) -> str:
     """What a finished job says: its run, its test numbers, and where to look (the run's page in the UI; the
     query keeps MLflow 3 from opening a training run in its GenAI view)."""
     hits = "/".join(f"{metrics[f'hit{k}']:.3f}" for k in (1, 3, 5))
-    experiment = tracker.client.get_run(tracker.run_id).info.experiment_id
     return (f"run {tracker.name} {tracker.run_id}: test mAP {metrics['mAP']:.4f}, Hit@1/3/5 {hits} "
             f"({int(metrics['n_objects'])} objects); mlflow ui --backend-store-uri {uri}, then "
-            f"#/experiments/{experiment}/runs/{tracker.run_id}?workflowType=machine_learning")
+            f"#/experiments/{tracker.experiment_id}/runs/{tracker.run_id}?workflowType=machine_learning")
 
 
 @hydra.main(config_path=str(CONF), config_name="config", version_base="1.3")  # absolute: callable from anywhere

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import pandas as pd
 
+from cg.evaluate.figures import png
 from cg.report import grids
 from cg.report.defaults import ablation_grids, options
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.evaluate.figures import png
 from cg.report.plots import lines_figure
 from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import mean_std, per_seed, select

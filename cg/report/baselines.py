@@ -8,7 +8,7 @@ from mlflow.exceptions import MlflowException
 from cg.evaluate.metrics import TIE_POLICIES
 from cg.report.markdown import comparison_row, fmt, metric_row, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.report.recipes import other_configurations, recipe, split
+from cg.report.recipes import Recipe, other_configurations, recipe, split
 from cg.report.runs import latest, mean_std, per_seed, select
 
 TABLE1 = [("ConvNeXt", "convnext"), ("ViT", "vit"), ("RN50", "rn50"), ("RoBERTa", "roberta"), ("GloVe", "glove")]
@@ -18,9 +18,10 @@ LABELS = dict((enc, label) for label, enc in TABLE1 + HOUSEKEEP + [("GPT-3", "gp
 TABLE1_COMMAND = "python -m cg.run -m method=baseline encoder=vit,rn50,convnext,roberta,glove"
 
 
-def encoder_split(runs: pd.DataFrame, encoder: str) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(the baseline runs of ``encoder`` that ran its command, those that changed something else)."""
-    return split(select(runs, method="baseline", encoder=encoder), recipe(("method=baseline", f"encoder={encoder}")))
+def encoder_split(runs: pd.DataFrame, encoder: str) -> tuple[pd.DataFrame, pd.DataFrame, Recipe]:
+    """(the baseline runs of ``encoder`` that ran its command, those that changed something else, the command)."""
+    cell = recipe(("method=baseline", f"encoder={encoder}"))
+    return (*split(select(runs, method="baseline", encoder=encoder), cell), cell)
 
 
 def encoder_runs(runs: pd.DataFrame, encoder: str) -> pd.DataFrame:
@@ -32,8 +33,8 @@ def left_out(runs: pd.DataFrame) -> list[str]:
     """A line per encoder whose baseline runs include other configurations (kept out of every table here)."""
     lines = []
     for enc, label in LABELS.items():
-        said = other_configurations(encoder_split(runs, enc)[1], recipe(("method=baseline", f"encoder={enc}")),
-                                    who=f"`encoder={enc}`")
+        _, left, cell = encoder_split(runs, enc)
+        said = other_configurations(left, cell, who=f"`encoder={enc}`")
         lines += [f"- {label}: {said}"] if said else []
     return ["\n## Other configurations\n", "Baseline runs whose config departs from `python -m cg.run method=baseline "
             "encoder=E` (another tie policy, say): in no table above.\n", *lines, ""] if lines else []

@@ -6,10 +6,10 @@ import re
 
 import pandas as pd
 
+from cg.evaluate.figures import png
 from cg.report.defaults import grid_axes
 from cg.report.markdown import fmt, fmt_mean_std, table
 from cg.report.page import Inputs
-from cg.evaluate.figures import png
 from cg.report.plots import heatmaps_figure
 from cg.report.recipes import other_configurations, recipe, split
 from cg.report.runs import ParentRun, mean_std, select

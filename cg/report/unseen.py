@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pandas as pd
 
+from cg.evaluate.figures import png
 from cg.report.confusions import confusions_png
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
-from cg.evaluate.figures import png
 from cg.report.plots import bars_figure
 from cg.report.recipes import other_configurations
 from cg.report.runs import mean_std

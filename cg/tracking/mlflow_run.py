@@ -61,8 +61,10 @@ class Tracker:
 
     FLUSH_SECONDS = 1.0
 
-    def __init__(self, client: MlflowClient, run_id: str, on_metrics: MetricsListener | None = None, name: str = ""):
+    def __init__(self, client: MlflowClient, run_id: str, on_metrics: MetricsListener | None = None, name: str = "",
+                 experiment_id: str = ""):
         self.client, self.run_id, self.on_metrics, self.name = client, run_id, on_metrics, name
+        self.experiment_id = experiment_id
         self.pending: list[Metric] = []
         self.flushed_at = time.monotonic()
 
@@ -152,7 +154,7 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     tags.update(context.tags)
     name = context.name or run_name(cfg, choices, default_choices())
     run = client.create_run(experiment_id, tags=tags, run_name=name)
-    tracker = Tracker(client, run.info.run_id, context.on_metrics, run.info.run_name)
+    tracker = Tracker(client, run.info.run_id, context.on_metrics, run.info.run_name, experiment_id)
     try:
         tracker.log_params({**run_params(cfg, choices), **context.params})
         tracker.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
