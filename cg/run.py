@@ -26,16 +26,17 @@ from cg.tracking.callbacks import JOB_TAG, job_failed
 log = logging.getLogger("cg.run")  # not __main__ under python -m
 
 
-def log_evaluation(tracker: Tracker, evaluation: Evaluation, prefix: str = "test") -> None:
+def log_evaluation(tracker: Tracker, evaluation: Evaluation, figures: bool = True, prefix: str = "test") -> None:
     """Final metrics as ``<prefix>_<name>`` and the per-object tables as artifacts; the confusion matrix also as
-    an MLflow table (``mlflow ui`` shows it) and a heatmap."""
+    an MLflow table (``mlflow ui`` shows it) and, with ``figures``, a heatmap."""
     tracker.log_metrics({f"{prefix}_{k}": v for k, v in evaluation.metrics.items()})
     tracker.log_text(evaluation.ranked, f"{prefix}_ranked_rooms.txt")
     tracker.log_table(evaluation.per_object, f"{prefix}_per_object.csv")
     confusion = evaluation.confusion.rename_axis("true room")
     tracker.log_table(confusion, f"{prefix}_confusion.csv", index=True)
     tracker.client.log_table(tracker.run_id, confusion.reset_index(), f"{prefix}_confusion.json")
-    tracker.log_figure(confusion_figure(confusion, f"{prefix}: true room vs top-1 room"), f"{prefix}_confusion.png")
+    if figures:
+        tracker.log_figure(confusion_figure(confusion, f"{prefix}: true room vs top-1 room"), f"{prefix}_confusion.png")
     if evaluation.notes:
         tracker.log_text("\n".join(evaluation.notes) + "\n", f"{prefix}_notes.txt")
 
@@ -54,7 +55,7 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
         context = dataclasses.replace(context, tags={JOB_TAG: str(hydra_cfg.job.num), **context.tags})
     with tracked_run(cfg, choices, command, hydra_dir, context) as tracker:
         evaluation = job(tracker)
-        log_evaluation(tracker, evaluation)
+        log_evaluation(tracker, evaluation, cfg.tracking.figures)
     log.info(result_line(tracker, evaluation.metrics, cfg.tracking.uri))
     return evaluation.metrics["mAP"]
 

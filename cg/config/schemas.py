@@ -52,6 +52,7 @@ class PathsSchema:
 class TrackingSchema:
     uri: str = MISSING
     experiment: str = MISSING
+    figures: bool = True
 
     def check(self) -> None:
         expect(bool(self.uri.strip()), "tracking.uri", self.uri, "an MLflow tracking URI")

@@ -124,12 +124,12 @@ class BlockAdjacency:
         into the rows ``start:start + len(lhs)`` of the blocks' order, mapped back to node order; in ``dtype``.
 
         Each product accumulates in place (``addmm_``): no per-block buffers, concatenation or sum; into
-        ``out`` itself when the blocks are in its order and dtype."""
-        direct = self.order is None and out.dtype == dtype
-        acc = out if direct else out.new_zeros(out.shape, dtype=dtype)
+        ``out`` itself (or its one cast to ``dtype``) when the blocks are in its order."""
+        direct = self.order is None
+        acc = out.to(dtype) if direct else out.new_zeros(out.shape, dtype=dtype)
         for start, lhs, rhs in products:
             acc[start:start + len(lhs)].addmm_(lhs, rhs)
-        return out if direct else (acc if self.order is None else acc[self.inverse]).add_(out)
+        return acc if direct else acc[self.inverse].add_(out)
 
     def matmul_rows(self, h: Tensor, rows: Tensor) -> Tensor:
         """``(A @ h)[rows]`` with a gradient for ``h``, at the cost of those rows only: ``h (N, C)``,

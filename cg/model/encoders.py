@@ -14,6 +14,7 @@ from torch import nn
 from torch_geometric.data import Data
 from torch_geometric.nn import GATConv, SAGEConv
 
+from cg.model.gemm import float32_rows
 from cg.model.layers import Dropout, PrecomputedGCNConv
 
 
@@ -63,7 +64,9 @@ class _Stack(nn.Module):
         x = data.x if self.convs else _pick(data.x, rows)
         for i, conv in enumerate(self.convs, 1):
             x = self.dropout(self.activated(conv, x, data, rows if i == len(self.convs) else None))
-        return _pick(data.x, rows) + self.head(x) if self.residual else self.head(x)
+        with float32_rows(rows, x):
+            out = self.head(x if rows is None else x.float())
+        return _pick(data.x, rows) + out if self.residual else out
 
 
 class GCNEncoder(_Stack):
@@ -119,7 +122,9 @@ class MLPEncoder(_Stack):
         return nn.Linear(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
-        return conv(_pick(x, rows))  # no message passing: the rows depend on their own inputs only
+        x = _pick(x, rows)  # no message passing: the rows depend on their own inputs only
+        with float32_rows(rows, x):
+            return conv(x if rows is None else x.float())
 
 
 class PropagationEncoder(nn.Module):
@@ -170,5 +175,6 @@ class RoomNodeEncoder(PropagationEncoder):
             return z
         # one-hot rows (all zero for object nodes) times the offsets: its backward is one small product,
         # where indexing's deterministic backward costs tens of milliseconds a step
-        one_hot = (_pick(slot, rows)[:, None] == torch.arange(len(self.offset))).to(z.dtype)
-        return z + one_hot @ self.offset
+        with float32_rows(rows, z):
+            one_hot = (_pick(slot, rows)[:, None] == torch.arange(len(self.offset))).to(z.dtype)
+            return z + one_hot @ self.offset

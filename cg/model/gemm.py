@@ -11,6 +11,8 @@ compute in float32: results agree with ``F.linear`` to float32 rounding, not bit
 """
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -27,6 +29,16 @@ def compute_dtype(x: Tensor) -> torch.dtype:
     """The dtype ``x``'s products run in: autocast's where autocast is on for ``x``'s device, else ``x``'s own."""
     device = x.device.type
     return torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else x.dtype
+
+
+def float32_rows(rows: Tensor | None, x: Tensor) -> AbstractContextManager:
+    """Autocast off for products over the sampled ``rows``, whose count changes every step: oneDNN's
+    bfloat16 GEMM builds a kernel for each new shape (~2 ms apiece here), where float32 takes a few
+    hundred rows in microseconds. Nothing changes without ``rows`` or outside autocast; under it the
+    caller passes float32 operands (:func:`float32_rows` does not cast)."""
+    if rows is None or not torch.is_autocast_enabled(x.device.type):
+        return nullcontext()
+    return torch.autocast(x.device.type, enabled=False)
 
 
 def _onednn(x: Tensor, weight: Tensor, bias: Tensor | None, negative_slope: float | None = None) -> Tensor:

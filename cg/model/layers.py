@@ -115,8 +115,32 @@ class Dropout(torch.nn.Dropout):
             return x
         if self.p == 1:
             return torch.zeros_like(x)
-        keep, scale = keep_mask(x, self.p)
-        return (x * keep).mul_(scale)  # x * 1 and x * 0 are exact: one rounding, the scale's
+        return _Masked.apply(x, *keep_mask(x, self.p))
+
+
+class _Masked(torch.autograd.Function):
+    """``x * keep * scale`` and its gradient ``grad * keep * scale``, the mask converted to ``x``'s dtype once:
+    multiplying by the bool mask converts it on every call, forward and backward, and torch converts bool
+    ~5x slower than the same bytes read as uint8 (0.5 vs 0.1 ms for a paper-scale conv1 output).
+    In float32 the scale is folded into the mask (``x * scale`` rounds once either way); in other dtypes it
+    multiplies apart, in float32 arithmetic (see :class:`Dropout`)."""
+
+    @staticmethod
+    def forward(ctx, x: Tensor, keep: Tensor, scale: float) -> Tensor:  # type: ignore[override]
+        mask = keep.view(torch.uint8).to(x.dtype)
+        ctx.scale = None if x.dtype == torch.float32 else scale
+        mask = mask.mul_(scale) if ctx.scale is None else mask
+        ctx.save_for_backward(mask)
+        return _scaled(x * mask, ctx.scale)  # x * 1 and x * 0 are exact: one rounding, the scale's
+
+    @staticmethod
+    def backward(ctx, grad: Tensor) -> tuple[Tensor, None, None]:  # type: ignore[override]
+        (mask,) = ctx.saved_tensors
+        return _scaled(grad * mask, ctx.scale), None, None
+
+
+def _scaled(x: Tensor, scale: float | None) -> Tensor:
+    return x if scale is None else x.mul_(scale)
 
 
 def keep_mask(x: Tensor, p: float) -> tuple[Tensor, float]:

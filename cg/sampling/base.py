@@ -27,11 +27,12 @@ class Batch:
         """Rows of ``z (n_nodes, D)``: anchor ``(B, D)``, positive ``(B, D)``, negatives ``(B, K, D)``.
 
         One gather for all three: its backward scatters into one zero ``(n_nodes, D)`` gradient instead
-        of three that are then summed.
+        of three that are then summed; one split of its rows, whose backward concatenates the three
+        gradients where slicing would pad each with zeros to the gather's size and add them up.
         """
         b, k = self.negatives.shape
-        rows = z[self._ids()]
-        return rows[:b], rows[b:2 * b], rows[2 * b:].view(b, k, -1)
+        anchor, positive, negatives = z[self._ids()].split([b, b, b * k])
+        return anchor, positive, negatives.view(b, k, -1)
 
     def compact(self) -> tuple[Tensor, Batch]:
         """``(nodes, batch)``: the distinct node ids ``(S,)`` this batch reads, sorted, and the same batch

@@ -10,3 +10,5 @@ hydra:
       model: gcn,gat,sage,mlp,gcn_residual,propagation
 train:
   tsne: false  # 540 t-SNE figures would cost more than a minute of the grid and nobody looks at them all
+tracking:
+  figures: false  # nor 540 confusion heatmaps: ~0.3 s a job (the counts stay, as each run's confusion table)

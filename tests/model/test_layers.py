@@ -197,6 +197,19 @@ def test_bfloat16_dropout_rounds_the_product_not_the_scale() -> None:
     assert torch.equal(y[kept], (x.float() * scale).bfloat16()[kept])
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16])
+def test_dropout_is_the_masked_product_rounded_once_forward_and_backward(dtype: torch.dtype) -> None:
+    x = torch.randn(300, 70).to(dtype).requires_grad_()
+    upstream = torch.randn(300, 70).to(dtype)
+    torch.manual_seed(5)
+    y = Dropout(0.3)(x)
+    y.backward(upstream)
+    torch.manual_seed(5)
+    keep, scale = keep_mask(x, 0.3)  # the same draw
+    for got, value in ((y, x.detach()), (x.grad, upstream)):
+        assert got.dtype == dtype and torch.equal(got, (value.float() * keep * scale).to(dtype))
+
+
 def test_random_words_are_uniform_in_every_bit_and_follow_the_global_seed() -> None:
     torch.manual_seed(4)
     words = random_words(20_000, torch.device("cpu"))

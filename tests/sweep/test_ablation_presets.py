@@ -27,3 +27,9 @@ def test_a_preset_composes_into_its_grid(preset, tmp_path):
     assert math.prod(len(axis) for axis in axes) == JOBS[preset]
     for pick in (0, -1):  # the first and the last job of the grid compose too
         compose_config([f"+ablation={preset}", *(axis[pick] for axis in axes)], tmp_path)
+
+
+def test_the_full_grid_renders_no_per_job_figure_and_a_small_grid_does(tmp_path):
+    full = compose_config(["+ablation=full"], tmp_path)
+    assert (full.train.tsne, full.tracking.figures) == (False, False)  # 540 of each would cost minutes
+    assert compose_config(["+ablation=loss"], tmp_path).tracking.figures

@@ -30,7 +30,8 @@ def test_clipgraphs_run_logs_curves_and_artifacts(real_data, tracking_uri, tmp_p
     assert found.data.metrics["test_n_objects"] == 132
     assert (found.data.tags["cg.graph.nodes_objects"], found.data.tags["cg.graph.nodes_rooms"]) == ("110", "17")
     artifacts = {a.path for a in client.list_artifacts(found.info.run_id)}
-    assert {"model.pt", "predictor.pt", "tsne.png", "test_affinity.csv", "test_ranked_rooms.txt"} <= artifacts
+    assert {"model.pt", "predictor.pt", "tsne.png", "test_affinity.csv", "test_ranked_rooms.txt", "test_confusion.csv",
+            "test_confusion.png"} <= artifacts
     local = tmp_path / "artifacts"
     client.download_artifacts(found.info.run_id, "", str(local))
     weights = torch.load(local / "model.pt", weights_only=True)
@@ -40,6 +41,12 @@ def test_clipgraphs_run_logs_curves_and_artifacts(real_data, tracking_uri, tmp_p
         torch.testing.assert_close(value, bundle["state_dict"][key], rtol=0, atol=0)
     # resolved: the bundle is read without the config groups that filled it
     assert bundle["net"]["in_dim"] == 1024 and "${" not in bundle["config"] and "in_dim: 1024" in bundle["config"]
+
+
+def test_without_figures_a_run_keeps_the_confusion_counts_and_renders_no_heatmap(real_data, tracking_uri, tmp_path):
+    run(compose_config(["method=zero_shot", "tracking.figures=false"], tmp_path))
+    artifacts = {a.path for a in MlflowClient(tracking_uri).list_artifacts(only_run().info.run_id)}
+    assert {"test_confusion.csv", "test_confusion.json"} <= artifacts and "test_confusion.png" not in artifacts
 
 
 def test_same_seed_same_metrics(real_data, tracking_uri, tmp_path):

@@ -68,13 +68,17 @@ def test_bf16_runs_the_products_in_bfloat16_and_fp32_does_not(tmp_path) -> None:
         _step(cfg, copy.deepcopy(net), graph, precision, mode)
         seen[precision] = mode.products
     assert seen["fp32"] and all(dtypes == {torch.float32} for *_, dtypes in seen["fp32"])
-    # bf16: the convolutions' GEMMs, the full block products (square blocks of 80) and the head, forward
-    # and backward, in bfloat16; float32 only the last layer's few-row block products, by design
+    # bf16: the convolutions' GEMMs and the full block products (square blocks of 80), forward and backward,
+    # in bfloat16; float32 only the products over the sampled rows, whose count changes every step (by
+    # design): the last layer's few-row block products and the head
     low = [(name, shape) for name, shape, dtypes in seen["bf16"] if dtypes == {torch.bfloat16}]
     high = [(name, shape) for name, shape, dtypes in seen["bf16"] if dtypes == {torch.float32}]
     assert len(low) + len(high) == len(seen["bf16"]) == len(seen["fp32"])
     assert sum(name == "_linear_pointwise" for name, _ in low) == 6 and (("addmm_", (80, 80)) in low)
-    assert high and all(name == "addmm_" and shape[0] != shape[1] for name, shape in high), high
+    (sampled, width), = {shape for name, shape in high if name == "addmm"}  # the head's forward: (S, 64)
+    assert width == 64 and {("mm", (sampled, 128)), ("mm", (128, sampled))} <= set(high)  # and its gradients
+    assert not any(sampled in shape for _, shape in low)
+    assert all(name == "addmm_" and shape[0] != shape[1] or sampled in shape for name, shape in high), high
 
 
 @pytest.mark.parametrize("model", ["gcn", "gcn_residual", "mlp", "gat", "sage", "propagation"])
