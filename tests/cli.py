@@ -54,12 +54,13 @@ class User:
                 "MLFLOW_TRACKING_URI": self.uri}
 
     def run(self, line: str, expect: int | None = 0, timeout: float = 600,
-            env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+            env: dict[str, str] | None = None, cwd: Path = ROOT) -> subprocess.CompletedProcess:
         """Run the command ``line`` as written in the README (``python`` is this interpreter), with the
-        variables ``env`` set as the user would export them (``MLFLOW_TRACKING_URI`` of a server, ...)."""
+        variables ``env`` set as the user would export them (``MLFLOW_TRACKING_URI`` of a server, ...), in
+        ``cwd`` (the checkout unless said)."""
         argv = shlex.split(line)
         argv[0] = sys.executable if argv[0] == "python" else argv[0]
-        done = subprocess.run(argv, cwd=ROOT, env={**self.env(), **(env or {})}, capture_output=True, text=True,
+        done = subprocess.run(argv, cwd=cwd, env={**self.env(), **(env or {})}, capture_output=True, text=True,
                               timeout=timeout)
         if expect is not None:
             assert done.returncode == expect, f"{line}\nrc={done.returncode}\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"

@@ -125,8 +125,10 @@ def run_tags(role: str, command: str, commit: str, source: str = "cg.run") -> di
     return tags
 
 
-def git_commit(cwd: Path | None = None) -> str:
-    """The checkout's commit (with ``-dirty`` when it has changes), or ``unknown`` outside git."""
+def git_commit(cwd: Path = Path(__file__).resolve().parent) -> str:
+    """The commit (with ``-dirty`` when it has changes) of the checkout ``cwd`` is in, by default the one this
+    code runs from (not the folder the command runs in: that may be another project's), or ``unknown``
+    outside git."""
     try:
         run = lambda *a: subprocess.run(["git", *a], cwd=cwd, capture_output=True, text=True, check=True).stdout
         commit = run("rev-parse", "HEAD").strip()

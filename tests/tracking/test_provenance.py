@@ -81,3 +81,14 @@ def test_a_sweep_parent_logs_its_study_and_where_it_came_from(real_data, tmp_pat
     assert tags["sweep.best_trial"] == "0" and tags["sweep.best.edges"] == user.params(trial["run_uuid"])["edges"]
     best = user.metric(trial["run_uuid"], "best_val_mAP")
     assert user.metric(parent["run_uuid"], "best_val_mAP") == best and user.metric(parent["run_uuid"], "n_complete") == 1
+
+
+def test_a_run_started_in_another_checkout_names_the_commit_of_the_code_it_ran(real_data, tmp_path):
+    user, elsewhere = User(tmp_path), tmp_path / "their_project"
+    git = ["git", "-c", "user.name=u", "-c", "user.email=u@example.org", "-C", str(elsewhere)]
+    elsewhere.mkdir()
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "commit", "-q", "--allow-empty", "-m", "theirs"], check=True)
+    user.run("python -m cg.run method=zero_shot", cwd=elsewhere)  # PYTHONPATH names this checkout
+    (run,) = user.runs()
+    assert_provenance(user.tags(run["run_uuid"]), "cg.run")
