@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+import math
 
 import mlflow
 import pandas as pd
@@ -32,4 +33,12 @@ def mean_ap(runs: pd.DataFrame) -> tuple[pd.Series, int]:
     found = [ap for ap in (run_ap(r) for r in sorted(runs["run_id"])) if ap is not None] if not runs.empty else []
     if not found:
         return pd.Series(dtype=float), 0
-    return pd.concat(found).groupby(level=0).mean().sort_index(), len(found)
+    return average(found), len(found)
+
+
+def average(aps: list[pd.Series]) -> pd.Series:
+    """``object -> AP`` averaged over the ``object -> AP`` series of several runs (each object over the runs that
+    scored it), sorted by object. Each mean is an exactly rounded sum (``math.fsum``) over its count: a
+    float sum in the runs' order (their random ids) moved means in the last bit between two stores of the same
+    runs, and with them the zero differences a signed-rank test drops (p-values in the second digit)."""
+    return pd.concat(aps).groupby(level=0).agg(lambda values: math.fsum(values) / len(values)).sort_index()

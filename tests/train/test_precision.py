@@ -117,7 +117,7 @@ def test_bf16_test_map_over_5_seeds_is_within_0005_of_fp32(real_data, tracking_u
     """The unseen recipe (text features, the released GCN, the paper's loss and sampling), trained in full,
     one torch thread per run as the main job's parallel launcher runs each job. bfloat16 rounding sends
     each seed's training elsewhere (test mAP per seed moves by up to ~0.03), so the mean over 5 seeds moves
-    too: 0.3301 -> 0.3315 here; with 2 threads (other GEMM splits) it moved to 0.3353, 0.0052 off."""
+    too: 0.3301 -> 0.3318 here; with 2 threads (other GEMM splits) it moved to 0.3353 at d2dea47, 0.0052 off."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
