@@ -59,7 +59,7 @@ def build(inputs: Inputs) -> Page:
             kept, left, cell = image_split(inputs.runs, inputs.defaults, method, inference, arch)
             runs = per_seed(kept)
             used.append(runs)
-            said = other_configurations(left, cell, NUMBERS, f"this cell's choices")
+            said = other_configurations(left, cell, NUMBERS, "this cell's choices")
             others += [f"- {title.split(':')[0]}, {name}: {said}"] if said else []
             row = comparison_row(label(name, runs), runs, inputs.paper[key].get(arch))
             rows.append({**row, "note": NOT_RUN if runs.empty else ""})

@@ -19,7 +19,7 @@ from cg.report.runs import load_runs, split_sweeps
 from cg.report.sweep_study import optuna_study, pruned_runs, study_spec, swept
 from cg.report.sweeps import trials_of
 from tests.conftest import new_store
-from tests.report.test_pages import cells, log_run, parent
+from tests.report.pages_store import cells, log_run, parent
 
 SPEC = """name: tk
 objective: best_val_mAP

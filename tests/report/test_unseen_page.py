@@ -13,7 +13,7 @@ from cg.report.runs import load_runs, split_sweeps
 from cg.report.unseen_cells import RECOMMENDED as RECOMMENDED_SYSTEM
 from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, System, housekeep_runs, interval
 from tests.conftest import new_store
-from tests.report.test_pages import cells, log_run
+from tests.report.pages_store import cells, log_run
 
 TEST = ["fork", "glass", "hammer", "iron", "cup", "bowl"]  # Housekeep's test objects in this store
 ALL = ["apple", "bowl", "cup", "drill", "fork", "glass", "hammer", "iron", "knife", "lamp"]
@@ -133,7 +133,7 @@ def test_gains_are_paired_over_objects_against_scipy(page):
 
 def test_nested_cv_pools_the_outer_folds(page):
     fold_means = [np.mean([NESTED_OURS[o] for o in ALL if FOLD_OF[o] == f]) for f in range(5)]
-    assert cell(page, f"Nested cross-validation: test mAP over 5 outer folds", REC) \
+    assert cell(page, "Nested cross-validation: test mAP over 5 outer folds", REC) \
         == f"{np.mean(fold_means):.3f} ± {np.std(fold_means, ddof=1):.3f} (n=5)"
     names = sorted(ALL)
     assert cell(page, "Nested cross-validation: test mAP gain over zero-shot", REC) \
