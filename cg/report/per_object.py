@@ -40,5 +40,5 @@ def average(aps: list[pd.Series]) -> pd.Series:
     """``object -> AP`` averaged over the ``object -> AP`` series of several runs (each object over the runs that
     scored it), sorted by object. Each mean is an exactly rounded sum (``math.fsum``) over its count: a
     float sum in the runs' order (their random ids) moved means in the last bit between two stores of the same
-    runs, and with them the zero differences a signed-rank test drops (p-values in the second digit)."""
+    runs, and with them the ties and zeros of a signed-rank test (p-values in the second digit)."""
     return pd.concat(aps).groupby(level=0).agg(lambda values: math.fsum(values) / len(values)).sort_index()
