@@ -22,6 +22,12 @@ def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
     return t if rows is None else t[rows]
 
 
+def _on_rows(module: nn.Module, x: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
+    """``module(x)``; when ``x`` holds the sampled ``rows``, in float32 (:func:`~cg.model.gemm.float32_rows`)."""
+    with float32_rows(rows, x):
+        return module(x if rows is None else x.float())
+
+
 class _Stack(nn.Module):
     """Layers ``d -> hidden[0] -> ... -> hidden[-1]`` with LeakyReLU and dropout, then a linear head.
 
@@ -64,8 +70,7 @@ class _Stack(nn.Module):
         x = data.x if self.convs else _pick(data.x, rows)
         for i, conv in enumerate(self.convs, 1):
             x = self.dropout(self.activated(conv, x, data, rows if i == len(self.convs) else None))
-        with float32_rows(rows, x):
-            out = self.head(x if rows is None else x.float())
+        out = _on_rows(self.head, x, rows)
         return _pick(data.x, rows) + out if self.residual else out
 
 
@@ -122,9 +127,7 @@ class MLPEncoder(_Stack):
         return nn.Linear(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
-        x = _pick(x, rows)  # no message passing: the rows depend on their own inputs only
-        with float32_rows(rows, x):
-            return conv(x if rows is None else x.float())
+        return _on_rows(conv, _pick(x, rows), rows)  # no message passing: the rows depend on their own inputs only
 
 
 class PropagationEncoder(nn.Module):

@@ -128,8 +128,9 @@ class _Masked(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: Tensor, keep: Tensor, scale: float) -> Tensor:  # type: ignore[override]
         mask = keep.view(torch.uint8).to(x.dtype)
-        ctx.scale = None if x.dtype == torch.float32 else scale
-        mask = mask.mul_(scale) if ctx.scale is None else mask
+        if x.dtype == torch.float32:
+            mask, scale = mask.mul_(scale), None
+        ctx.scale = scale
         ctx.save_for_backward(mask)
         return _scaled(x * mask, ctx.scale)  # x * 1 and x * 0 are exact: one rounding, the scale's
 
