@@ -7,8 +7,9 @@ slice of ``+ablation=full``) with the old and the new code into two stores, then
 
 Jobs (runs tagged ``cg.role=job``) are matched by their config-group choices and seed (the params named
 after each group); every metric's whole history (per-epoch ``train_loss`` and ``val_mAP`` included) must
-be equal. Prints one line per differing job and a summary; exits 1 if any matched job differs or nothing
-matched.
+be equal. Prints one line per differing job and a summary, then for each final value (a metric's last
+step) how many matched jobs differ in it and by how much at most, which says whether a change that moves
+rounding (another summation order) moved results; exits 1 if any matched job differs or nothing matched.
 """
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     first, second = jobs(args.first, args.experiment), jobs(args.second, args.experiment)
     common = sorted(set(first) & set(second), key=str)
     differ = 0
+    final_gaps: dict[str, list[float]] = {}
     for key in common:
         a, b = first[key], second[key]
         names = [n for n in sorted(set(a) | set(b)) if a.get(n) != b.get(n)]
@@ -52,8 +54,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             differ += 1
             label = " ".join(f"{n}={v}" for n, v in zip(KEY_PARAMS, key) if v is not None)
             print(f"differs: {label}: {', '.join(names[:5])}{' ...' if len(names) > 5 else ''}")
+        for name in sorted(set(a) & set(b)):
+            final_gaps.setdefault(name, []).append(abs(a[name][-1][1] - b[name][-1][1]))
     print(f"{len(common)} jobs in both stores ({len(first)} and {len(second)} in each); "
           f"{len(common) - differ} identical, {differ} differ")
+    if differ:
+        for name, gaps in sorted(final_gaps.items()):
+            moved = [g for g in gaps if g]
+            print(f"  final {name}: {len(moved)} of {len(gaps)} jobs differ" + (f", by at most {max(moved):.4g}" if moved else ""))
     return 1 if differ or not common else 0
 
 

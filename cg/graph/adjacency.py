@@ -96,6 +96,18 @@ def gcn_normalized_parts(edge_index: Tensor, edge_weight: Tensor | None, num_nod
     return int32_csr(coo.coalesce()), scaled
 
 
+def mean_adjacency(edge_index: Tensor, num_nodes: int) -> Tensor:
+    """GraphSAGE's mean over in-neighbours as an ``(N, N)`` CSR: ``M[i, j]`` = the number of edges
+    ``j -> i`` over the number of edges into ``i`` (PyG's ``aggr="mean"``: weights ignored, a repeated
+    edge counted each time, a node with none gets 0), so that ``M @ h`` is that mean of ``h``."""
+    _validate(edge_index, None, num_nodes)
+    source, target = edge_index.long()
+    count = torch.zeros(num_nodes, device=edge_index.device).index_add_(0, target, torch.ones(len(target)))
+    coo = torch.sparse_coo_tensor(torch.stack([target, source]), 1.0 / count[target], (num_nodes, num_nodes),
+                                  check_invariants=False)  # range-checked above
+    return int32_csr(coo.coalesce())
+
+
 def csr_transpose(adj: Tensor) -> Tensor:
     """The ``(M, N)`` CSR transpose of an ``(N, M)`` CSR matrix; compute it once, it costs ~80 ms at paper scale."""
     if adj.layout != torch.sparse_csr:

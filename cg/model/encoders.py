@@ -12,10 +12,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 from torch_geometric.data import Data
-from torch_geometric.nn import GATConv, SAGEConv
 
 from cg.model.gemm import float32_rows
 from cg.model.layers import Dropout, PrecomputedGCNConv
+from cg.model.neighbours import DenseGATConv, MeanSAGEConv, dense_edges
 
 
 def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
@@ -93,7 +93,8 @@ class GCNEncoder(_Stack):
 
 
 class GATEncoder(_Stack):
-    """Graph attention (edge weights enter as a 1-d edge feature)."""
+    """Graph attention (PyG's ``GATConv``; the edge weights enter as a 1-d edge feature), computed densely
+    (:class:`~cg.model.neighbours.DenseGATConv`)."""
 
     needs_edge_list = True
 
@@ -102,22 +103,24 @@ class GATEncoder(_Stack):
         super().__init__(*args, **kwargs)
 
     def layer(self, in_dim, out_dim):
-        return GATConv(in_dim, out_dim, heads=self.heads, concat=False, edge_dim=1, add_self_loops=False)
+        return DenseGATConv(in_dim, out_dim, heads=self.heads)
 
     def propagate(self, conv, x, data, rows=None):
-        return _pick(conv(x, data.edge_index, edge_attr=data.edge_weight[:, None]), rows)
+        return _pick(conv(x, dense_edges(data.edge_index, data.edge_weight, data.num_nodes)), rows)
 
 
 class SAGEEncoder(_Stack):
-    """GraphSAGE with mean aggregation (unweighted: SAGEConv takes no edge weights)."""
+    """GraphSAGE with mean aggregation (PyG's ``SAGEConv``, unweighted: it takes no edge weights), the mean
+    a product with the graph's ``mean_adj`` (:class:`~cg.model.neighbours.MeanSAGEConv`)."""
 
     needs_edge_list = True
 
     def layer(self, in_dim, out_dim):
-        return SAGEConv(in_dim, out_dim)
+        return MeanSAGEConv(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
-        return _pick(conv(x, data.edge_index), rows)
+        mean_x = data.mean_x if x is data.x else None  # the constant features' mean: computed once per graph
+        return _pick(conv(x, data.mean_adj, data.mean_adj_t, mean_x), rows)
 
 
 class MLPEncoder(_Stack):
