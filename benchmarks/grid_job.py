@@ -49,7 +49,7 @@ PHASES = [
     (2, "MLflow: flush metrics", "cg.tracking.mlflow_run", "Tracker.flush"),
     (2, "MLflow: end the run", "mlflow.tracking.client", "MlflowClient.set_terminated"),
     (2, "features + split", "cg.train.pipeline", "setup"),
-    (2, "graph", "cg.train.trainer", "make_graph"),
+    (2, "graph", "cg.train.pipeline", "make_graph"),
     (2, "annotation agreement", "cg.train.pipeline", "annotation_agreement"),
     (2, "model", "cg.train.trainer", "make_model"),
     (2, "fit", "cg.train.trainer", "fit"),

@@ -20,5 +20,6 @@ def test_a_slice_prints_each_phase_per_job(real_data, tmp_path) -> None:
     assert lines[0].startswith("2 jobs in ") and lines[1] == "s/job     phase"
     phases = {line[10:].strip().rsplit(" (", 1)[0]: float(line[:8]) for line in lines[2:]}
     assert phases["task: cg.run.run"] > phases["fit"] > phases["training steps"] > 0
+    assert phases["graph"] > 0  # wrapped where the pipeline looks it up
     assert phases["compose the job's config (Hydra; the sweeper's check and the launcher's)"] > 0
     assert "(3 calls)" in next(line for line in lines if "training steps" in line)  # 3 epochs per job

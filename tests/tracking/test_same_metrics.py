@@ -40,3 +40,6 @@ def test_equal_histories_pass_and_a_last_bit_fails(empty_store, tmp_path) -> Non
     assert same.returncode == 0 and "2 jobs in both stores (2 and 2 in each); 2 identical, 0 differ" in same.stdout
     assert differ.returncode == 1 and "differs: model=gcn seed=0: val_mAP" in differ.stdout
     assert "differs: model=mlp seed=0: val_mAP" in differ.stdout
+    # mlp's reversed histories end on the same value: only gcn's final value moved, by one ulp of 0.5
+    assert "final val_mAP: 1 of 2 jobs differ, by at most 1.11e-16" in differ.stdout
+    assert "final " not in same.stdout
