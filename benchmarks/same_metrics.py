@@ -61,7 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if differ:
         for name, gaps in sorted(final_gaps.items()):
             moved = [g for g in gaps if g]
-            print(f"  final {name}: {len(moved)} of {len(gaps)} jobs differ" + (f", by at most {max(moved):.4g}" if moved else ""))
+            by = f", by at most {max(moved):.4g}" if moved else ""
+            print(f"  final {name}: {len(moved)} of {len(gaps)} jobs differ{by}")
     return 1 if differ or not common else 0
 
 

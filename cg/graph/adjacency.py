@@ -102,7 +102,8 @@ def mean_adjacency(edge_index: Tensor, num_nodes: int) -> Tensor:
     edge counted each time, a node with none gets 0), so that ``M @ h`` is that mean of ``h``."""
     _validate(edge_index, None, num_nodes)
     source, target = edge_index.long()
-    count = torch.zeros(num_nodes, device=edge_index.device).index_add_(0, target, torch.ones(len(target)))
+    ones = torch.ones_like(target, dtype=torch.float)
+    count = torch.zeros(num_nodes, device=target.device).index_add_(0, target, ones)
     coo = torch.sparse_coo_tensor(torch.stack([target, source]), 1.0 / count[target], (num_nodes, num_nodes),
                                   check_invariants=False)  # range-checked above
     return int32_csr(coo.coalesce())

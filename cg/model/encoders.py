@@ -8,6 +8,8 @@ their graphs keep large same-room cliques out of any edge list (``cg.graph.build
 """
 from __future__ import annotations
 
+import copy
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -105,8 +107,14 @@ class GATEncoder(_Stack):
     def layer(self, in_dim, out_dim):
         return DenseGATConv(in_dim, out_dim, heads=self.heads)
 
+    def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
+        """As :meth:`_Stack.forward`; the graph's dense edges are built once for all the layers."""
+        data = copy.copy(data)  # shallow: the graph's tensors are shared, the caller's Data is left as it was
+        data.dense_edges = dense_edges(data.edge_index, data.edge_weight, data.num_nodes)
+        return super().forward(data, rows)
+
     def propagate(self, conv, x, data, rows=None):
-        return _pick(conv(x, dense_edges(data.edge_index, data.edge_weight, data.num_nodes)), rows)
+        return _pick(conv(x, data.dense_edges), rows)
 
 
 class SAGEEncoder(_Stack):
