@@ -10,7 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch_geometric.data import Data
 
 from cg import data
-from cg.graph.adjacency import csr_transpose, gcn_normalized_parts, mean_adjacency
+from cg.graph.adjacency import gcn_normalized_parts
 from cg.graph.blocks import MIN_BLOCK, BlockAdjacency
 from cg.graph.cliques import Clique
 from cg.graph.edges import (EdgeSpec, EdgeTable, build_edges_and_cliques, resolve_negative_weights, self_edges_only,
@@ -40,24 +40,17 @@ def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, gro
 
     ``adj`` is a :class:`BlockAdjacency`; ``groups (n,)``, a clique id per node (``-1``: none), makes the
     cliques dense blocks of it. ``cliques``: edges outside ``table``, each the whole of one group's
-    same-room edges (so ``groups`` is needed with them); with any, the edge list is incomplete and ``Data`` has none (no ``edge_index``,
-    ``edge_weight``, ``edge_type``, nor SAGE's ``mean_adj``, ``mean_adj_t``, ``mean_x``)."""
+    same-room edges (so ``groups`` is needed with them); with any, the edge list is incomplete and ``Data``
+    has none (no ``edge_index``, ``edge_weight``, ``edge_type``). What only one encoder derives from the
+    edge list (GAT's dense edges, SAGE's mean) that encoder builds at its first use of the graph."""
     validate_weights(table)
     edge_index = torch.stack([table.src, table.dst])
     adj, dense = gcn_normalized_parts(edge_index, table.weight, x.shape[0], add_self_loops,
                                       [(c.members, c.weight) for c in cliques])
     adj = BlockAdjacency.from_csr(adj, groups, cliques={int(groups[c.members[0]]): d for c, d in zip(cliques, dense)})
     adj_x = adj @ x
-    return Data(x=x, **({} if cliques else _edge_list(x, edge_index, table)), adj=adj, adj_x=adj_x,
-                adj_x_t=adj_x.t().contiguous())
-
-
-def _edge_list(x: torch.Tensor, edge_index: torch.Tensor, table: EdgeTable) -> dict[str, torch.Tensor]:
-    """The edge list's fields of ``Data``, with SAGE's mean over in-neighbours (``mean_adj``, ``mean_adj_t``: CSR) and
-    that mean of the constant features (``mean_x``), computed once per graph as ``adj_x`` is."""
-    mean = mean_adjacency(edge_index, x.shape[0])
-    return {"edge_index": edge_index, "edge_weight": table.weight, "edge_type": table.etype,
-            "mean_adj": mean, "mean_adj_t": csr_transpose(mean), "mean_x": mean @ x}
+    edges = {} if cliques else {"edge_index": edge_index, "edge_weight": table.weight, "edge_type": table.etype}
+    return Data(x=x, **edges, adj=adj, adj_x=adj_x, adj_x_t=adj_x.t().contiguous())
 
 
 def clique_order(node_room: torch.Tensor) -> torch.Tensor:

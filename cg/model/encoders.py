@@ -8,7 +8,7 @@ their graphs keep large same-room cliques out of any edge list (``cg.graph.build
 """
 from __future__ import annotations
 
-import copy
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F
@@ -17,11 +17,19 @@ from torch_geometric.data import Data
 
 from cg.model.gemm import float32_rows
 from cg.model.layers import Dropout, PrecomputedGCNConv
-from cg.model.neighbours import DenseGATConv, MeanSAGEConv, dense_edges
+from cg.model.neighbours import DenseGATConv, MeanSAGEConv, dense_edges, mean_operators
 
 
 def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
     return t if rows is None else t[rows]
+
+
+def _of_graph(data: Data, name: str, build: Callable[[Data], object]) -> object:
+    """``data[name]``, built by ``build(data)`` the first time an encoder asks and kept on the graph: what a
+    layer derives from the graph alone (never from parameters) is computed once per graph, not per forward."""
+    if name not in data:
+        data[name] = build(data)
+    return data[name]
 
 
 def _on_rows(module: nn.Module, x: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
@@ -107,19 +115,14 @@ class GATEncoder(_Stack):
     def layer(self, in_dim, out_dim):
         return DenseGATConv(in_dim, out_dim, heads=self.heads)
 
-    def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
-        """As :meth:`_Stack.forward`; the graph's dense edges are built once for all the layers."""
-        data = copy.copy(data)  # shallow: the graph's tensors are shared, the caller's Data is left as it was
-        data.dense_edges = dense_edges(data.edge_index, data.edge_weight, data.num_nodes)
-        return super().forward(data, rows)
-
     def propagate(self, conv, x, data, rows=None):
-        return _pick(conv(x, data.dense_edges), rows)
+        edges = _of_graph(data, "gat_edges", lambda d: dense_edges(d.edge_index, d.edge_weight, d.num_nodes))
+        return _pick(conv(x, edges), rows)
 
 
 class SAGEEncoder(_Stack):
     """GraphSAGE with mean aggregation (PyG's ``SAGEConv``, unweighted: it takes no edge weights), the mean
-    a product with the graph's ``mean_adj`` (:class:`~cg.model.neighbours.MeanSAGEConv`)."""
+    a product with the graph's mean operator (:class:`~cg.model.neighbours.MeanSAGEConv`)."""
 
     needs_edge_list = True
 
@@ -127,8 +130,8 @@ class SAGEEncoder(_Stack):
         return MeanSAGEConv(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
-        mean_x = data.mean_x if x is data.x else None  # the constant features' mean: computed once per graph
-        return _pick(conv(x, data.mean_adj, data.mean_adj_t, mean_x), rows)
+        mean, mean_t, mean_x = _of_graph(data, "sage_mean", lambda d: mean_operators(d.edge_index, d.x))
+        return _pick(conv(x, mean, mean_t, mean_x if x is data.x else None), rows)
 
 
 class MLPEncoder(_Stack):

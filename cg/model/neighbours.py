@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor
 from torch_geometric.nn import GATConv, SAGEConv
 
+from cg.graph.adjacency import csr_transpose, mean_adjacency
 from cg.model.layers import propagate
 
 
@@ -35,6 +36,14 @@ def dense_edges(edge_index: Tensor, edge_weight: Tensor, num_nodes: int) -> tupl
     weight = torch.zeros(num_nodes, num_nodes, dtype=edge_weight.dtype, device=edge_weight.device)
     weight[dst, src] = edge_weight
     return mask, weight
+
+
+def mean_operators(edge_index: Tensor, x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """SAGE's mean over in-neighbours on the graph of ``edge_index (2, E)`` and features ``x (N, d)``: the
+    ``(N, N)`` CSR operator (:func:`~cg.graph.adjacency.mean_adjacency`), its transpose (the backward's)
+    and the mean of ``x`` itself ``(N, d)`` (the first layer's, constant with the features)."""
+    mean = mean_adjacency(edge_index, x.shape[0])
+    return mean, csr_transpose(mean), mean @ x
 
 
 class DenseGATConv(GATConv):

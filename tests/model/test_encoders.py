@@ -4,6 +4,7 @@ from __future__ import annotations
 import pytest
 import torch
 from hydra.utils import instantiate
+from torch_geometric.nn import GATConv, SAGEConv
 
 from cg.graph.build import build_graph, isolated
 from tests.conftest import CONF, compose_config
@@ -60,3 +61,31 @@ def test_room_nodes_start_at_clip_and_move_only_the_rooms(tmp_path) -> None:
     assert torch.allclose(moved[untouched], unit[untouched])  # objects and the other rooms stay
     queries = isolated(data.x[:5])  # queries alone carry no room slot: no offset, whatever their index
     assert torch.allclose(net(queries), unit[:5])
+
+
+class _PyGMessages:
+    """The same encoder with PyG's own per-edge layers (its conv classes' ``forward``) on the edge list."""
+
+    def propagate(self, conv, x, data, rows=None):
+        if isinstance(conv, GATConv):
+            out = GATConv.forward(conv, x, data.edge_index, edge_attr=data.edge_weight[:, None])
+        else:
+            out = SAGEConv.forward(conv, x, data.edge_index)
+        return out if rows is None else out[rows]
+
+
+@pytest.mark.parametrize("model,derived", [("gat", "gat_edges"), ("sage", "sage_mean")])
+def test_gat_and_sage_are_pygs_and_build_what_they_derive_from_a_graph_once(model, derived, tmp_path) -> None:
+    cfg = compose_config([f"model={model}"], tmp_path)
+    torch.manual_seed(0)
+    net = instantiate(cfg.model.net).eval()
+    reference = type("Reference", (_PyGMessages, type(net)), {})(**{k: v for k, v in cfg.model.net.items()
+                                                                   if k != "_target_"}).eval()
+    reference.load_state_dict(net.state_dict())
+    data = _graph(cfg, cfg.arch.dim).data
+    assert derived not in data  # the graph builder knows nothing of one encoder's needs
+    with torch.no_grad():
+        ours, expected = net(data), reference(data)
+        kept = data[derived]
+        assert torch.equal(net(data), ours) and data[derived] is kept  # the second forward reused it
+    assert (ours - expected).abs().max() <= 1e-5 * expected.abs().max()  # every layer, not only the first

@@ -5,8 +5,8 @@ import pytest
 import torch
 from torch_geometric.nn import GATConv, SAGEConv
 
-from cg.graph.adjacency import csr_transpose, mean_adjacency
-from cg.model.neighbours import DenseGATConv, MeanSAGEConv, dense_edges
+from cg.graph.adjacency import mean_adjacency
+from cg.model.neighbours import DenseGATConv, MeanSAGEConv, dense_edges, mean_operators
 
 N, IN, OUT = 40, 12, 8
 
@@ -86,12 +86,12 @@ def test_mean_sage_is_pyg_sage(seed: int) -> None:
     ours = MeanSAGEConv(IN, OUT)
     ours.load_state_dict(reference.state_dict())
     edge_index, _ = _graph(seed)
-    mean = mean_adjacency(edge_index, N)
     x = torch.randn(N, IN, requires_grad=True)
-    out = ours(x, mean, csr_transpose(mean))
+    mean, mean_t, mean_x = mean_operators(edge_index, x.detach())
+    out = ours(x, mean, mean_t)
     _same(out, reference(x, edge_index), x, ours, reference, 1e-6)
     with torch.no_grad():  # the constant features' mean, given, is the same as taken
-        assert torch.equal(ours(x, mean, csr_transpose(mean), mean_x=mean @ x), out)
+        assert torch.equal(ours(x, mean, mean_t, mean_x=mean_x), out)
 
 
 def test_mean_adjacency_counts_repeats_and_ignores_weights() -> None:
