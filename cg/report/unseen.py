@@ -11,6 +11,7 @@ from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import bars_figure
 from cg.report.recipes import other_configurations
 from cg.report.runs import mean_std
+from cg.report.split_rooms import section as split_rooms
 from cg.report.stats import RESAMPLES, SEED
 from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, FREE, RECOMMENDED, SYSTEMS, ZERO_SHOT, System, Versus,
                                     cell_recipe, fold_stats, housekeep_runs, interval, nested_runs, split_cell, versus)
@@ -83,6 +84,7 @@ def build(inputs: Inputs) -> Page:
     figures.update(confusion)
     parts.append(confusion_section(drawn) if drawn else "")
     parts.append(left_out(inputs, house, nested))
+    parts.append(split_rooms(used_runs(list(house.values())), used_runs(list(nested.values()))))
     parts.append(verdict(gains, nested_gains))
     parts.append(goals(house, nested))
     parts.append(annotation_agreement(used_runs(list(house.values()))))

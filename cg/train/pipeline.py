@@ -89,9 +89,16 @@ def prepare_zero_shot(cfg: DictConfig) -> Job:
     return job
 
 
-def split_tags(s: Setup) -> dict[str, int]:
-    """The split's node counts: constants of the config and the data, so tags, not metrics."""
-    return {f"cg.split.{name}": n for name, n in s.split.sizes().items()}
+def split_tags(s: Setup) -> dict[str, int | str]:
+    """The split's node counts, and each part's rooms (``cg.split.rooms.<part>``: ``room:count,...`` over the
+    rooms in order, counting the part's distinct objects by the rooms this run labels them with; the test
+    objects' are always the released truth): constants of the config and the data, so tags, not metrics."""
+    tags: dict[str, int | str] = {f"cg.split.{name}": n for name, n in s.split.sizes().items()}
+    for name in ("train", "val", "test"):
+        objects = torch.unique(s.features.node_object[getattr(s.split, name)])
+        counts = torch.bincount(s.object_room[objects], minlength=len(s.features.room_names)).tolist()
+        tags[f"cg.split.rooms.{name}"] = ",".join(f"{room}:{n}" for room, n in zip(s.features.room_names, counts))
+    return tags
 
 
 def relabelled(s: Setup, known: torch.Tensor, source) -> Setup:

@@ -38,9 +38,18 @@ def log_confusion(client, run_id, counts, rooms=ROOMS):
     client.log_text(run_id, frame.to_csv(), "test_confusion.csv")
 
 
+def split_rooms(train, val, test):
+    """The ``cg.split.rooms.*`` tags of a split whose parts have these objects per room (ROOMS' order)."""
+    return {f"cg.split.rooms.{part}": ",".join(f"{r}:{n}" for r, n in zip(ROOMS, counts))
+            for part, counts in (("train", train), ("val", val), ("test", test))}
+
+
+HOUSEKEEP_ROOMS = split_rooms([3, 1, 0], [1, 0, 0], [1, 2, 3])  # selection objects .8/.2/0, test 1/6, 2/6, 3/6
+
+
 def fill(client, exp):
     zero = log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO),
-                   tags={"cg.annotation_gt.agree": "120", "cg.annotation_gt.n": "269"})
+                   tags={"cg.annotation_gt.agree": "120", "cg.annotation_gt.n": "269", **HOUSEKEEP_ROOMS})
     log_confusion(client, zero, CONFUSION["zero"])
     for seed, ap in enumerate(WISE_CV):
         log_run(client, exp, {**BASE, "method": "wise", "selection": "cv", "seed": str(seed)},
@@ -67,7 +76,8 @@ def fill(client, exp):
     for fold in range(5):
         objects = [o for o in ALL if FOLD_OF[o] == fold]
         nested = {**BASE, "protocol.split.folds": "5", "protocol.split.fold": str(fold), "seed": "0"}
-        log_run(client, exp, {**nested, "method": "zero_shot"}, {}, (objects, [NESTED_ZERO[o] for o in objects]))
+        log_run(client, exp, {**nested, "method": "zero_shot"}, {}, (objects, [NESTED_ZERO[o] for o in objects]),
+                tags=split_rooms([2, 2, 2], [0, 0, 0], [1, 1, fold % 4]))  # folds 0 and 4: the same rooms
         log_run(client, exp, {**nested, "method": "prototypes", "selection": "cv", "experiment": "ours_unseen"}, {},
                 (objects, [NESTED_OURS[o] for o in objects]))
 
@@ -262,3 +272,17 @@ def test_each_rows_command_names_what_sets_it_apart():
         "python -m cg.run +experiment=ours_unseen arch=convnext protocol.split.folds=5 protocol.split.fold=F"
     assert SYSTEMS[1].command("vit") == "python -m cg.run model=gcn arch=vit" and ZERO_SHOT.command("vit") == \
         "python -m cg.run method=zero_shot arch=vit"
+
+
+def test_the_splits_rooms_compare_the_selection_objects_with_the_test_objects(page):
+    part = section(page, "The split's rooms")
+    rows = [line.split("|")[1:-1] for line in part.splitlines() if line.startswith("| ")][1:]
+    assert [[c.strip() for c in row] for row in rows] == \
+        [["kitchen", "3", "1", "1"], ["bathroom", "1", "0", "2"], ["bedroom", "0", "0", "3"], ["all", "4", "1", "6"]]
+    # train and val together (.8/.2/0) against the test objects (1/6, 2/6, 3/6): 0.5 (19/30 + 4/30 + 15/30);
+    # the nested folds' distances 1/3, 0, 1/6, 4/15, 1/3 (one per fold: folds 0 and 4 are two splits)
+    assert ("the test objects: 0.63 on Housekeep's split, 0.22 on average over the nested cross-validation's 5 "
+            "splits (0.00 to 0.33)") in part
+    assert ("The two rooms with the most train and val objects (kitchen, bathroom) hold 100% of them and 50% of the "
+            "test objects; the two with the most test objects (bedroom, bathroom) hold 83% of them and 20% of the "
+            "train and val objects") in part
