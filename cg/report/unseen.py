@@ -84,7 +84,8 @@ def build(inputs: Inputs) -> Page:
     figures.update(confusion)
     parts.append(confusion_section(drawn) if drawn else "")
     parts.append(left_out(inputs, house, nested))
-    parts.append(split_rooms(used_runs(list(house.values())), used_runs(list(nested.values()))))
+    zero_shot = [[frames[(0, arch)] for _, arch in COLUMNS if (0, arch) in frames] for frames in (house, nested)]
+    parts.append(split_rooms(*(used_runs(runs) for runs in zero_shot)))  # zero-shot has every split of the page
     parts.append(verdict(gains, nested_gains))
     parts.append(goals(house, nested))
     parts.append(annotation_agreement(used_runs(list(house.values()))))

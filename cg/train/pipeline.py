@@ -91,8 +91,8 @@ def prepare_zero_shot(cfg: DictConfig) -> Job:
 
 def split_tags(s: Setup) -> dict[str, int | str]:
     """The split's node counts, and each part's rooms (``cg.split.rooms.<part>``: ``room:count,...`` over the
-    rooms in order, counting the part's distinct objects by the rooms this run labels them with; the test
-    objects' are always the released truth): constants of the config and the data, so tags, not metrics."""
+    rooms in order, the part's distinct objects counted by their released room, whatever ``labels=`` trains
+    on): constants of the config and the data, so tags, not metrics."""
     tags: dict[str, int | str] = {f"cg.split.{name}": n for name, n in s.split.sizes().items()}
     for name in ("train", "val", "test"):
         objects = torch.unique(s.features.node_object[getattr(s.split, name)])
@@ -131,7 +131,7 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
     torch.utils.deterministic.fill_uninitialized_memory = False
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
-    agreement = annotation_agreement(s.features.objects, s.object_room)
+    tags = {**s.features.tags, **split_tags(s), **annotation_agreement(s.features.objects, s.object_room)}
     plan = instantiate(cfg.selection)(s.split, s.features.node_object)
     s = relabelled(s, plan.known, instantiate(cfg.labels))
     if plan.cv:  # the fold graphs are built in the run, in order; their K is checked now, drawing nothing
@@ -141,7 +141,7 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
     trainer = None if plan.cv else Trainer(cfg, s, make_graph(cfg, s, generator, nodes_of(s, plan.final)))
 
     def job(tracker) -> Evaluation:
-        tracker.set_tags({**s.features.tags, **split_tags(s), **agreement})
+        tracker.set_tags(tags)  # taken before relabelled(): the released rooms, whatever labels= trains on
         trained = cross_validated(cfg, s, plan, tracker, generator) if plan.cv else trainer
         if not plan.cv:
             result = trained.fit(nodes_of(s, plan.rounds[0][1]), cfg.train, tracker.log_metrics, generator)

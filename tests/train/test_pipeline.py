@@ -64,10 +64,20 @@ def test_zero_shot_on_unseen_test_objects(real_data, data_mirror, tracking_uri, 
     assert mAP == pytest.approx(want["mAP"], abs=1e-6) and metrics["test_mAP"] == mAP
     for k in (1, 3, 5):
         assert metrics[f"test_hit{k}"] == pytest.approx(want[f"hit{k}"], abs=1e-12), k
-    truth, rooms, tags = reference.true_room(data_mirror), reference.rooms(data_mirror), only_run().data.tags
-    for part, objects in reference.split(data_mirror).items():  # each part's rooms, from the raw files
-        counted = [sum(truth[o] == room for o in objects if o in truth) for room in rooms]
+    assert_released_split_rooms(only_run().data.tags, data_mirror)
+
+
+def assert_released_split_rooms(tags: dict, mirror) -> None:
+    """Each part's ``cg.split.rooms`` tag counts its objects' released rooms, computed from the raw files."""
+    truth, rooms = reference.true_room(mirror), reference.rooms(mirror)
+    for part, objects in reference.split(mirror).items():
+        counted = [sum(truth[o] == room for o in objects) for room in rooms]
         assert tags[f"cg.split.rooms.{part}"] == ",".join(f"{r}:{n}" for r, n in zip(rooms, counted)), part
+
+
+def test_a_graph_trained_on_annotation_labels_tags_the_released_rooms(real_data, data_mirror, tracking_uri, tmp_path):
+    run(compose_config(["labels=housekeep_top", "train.epochs=2"], tmp_path))  # 28 of 269 rooms agree
+    assert_released_split_rooms(only_run().data.tags, data_mirror)
 
 
 def metric_history(run_id: str, key: str) -> list[float]:
