@@ -12,15 +12,16 @@ from tests.conftest import ROOT, new_store
 SCRIPT = ROOT / "benchmarks" / "same_metrics.py"
 
 
-def _store(empty_store, path, val_maps: list[float]) -> str:
-    """A store with two job runs (model gcn, mlp) whose val_mAP histories are ``val_maps`` and its reverse."""
+def _store(empty_store, path, val_maps: list[float], also: tuple = ()) -> str:
+    """A store with two job runs (model gcn, mlp) whose val_mAP histories are ``val_maps`` and its reverse, and
+    the ``(model, history, params)`` runs of ``also``."""
     uri = new_store(empty_store, path)
     client = MlflowClient(uri)
     experiment = client.create_experiment("clipgraphs", artifact_location=str(path.parent / "artifacts"))
-    for model, history in (("gcn", val_maps), ("mlp", val_maps[::-1])):
+    for model, history, params in (("gcn", val_maps, {}), ("mlp", val_maps[::-1], {}), *also):
         run = client.create_run(experiment, tags={"cg.role": "job"})
-        client.log_param(run.info.run_id, "model", model)
-        client.log_param(run.info.run_id, "seed", "0")
+        for key, value in {"model": model, "seed": "0", **params}.items():
+            client.log_param(run.info.run_id, key, value)
         for step, value in enumerate(history):
             client.log_metric(run.info.run_id, "val_mAP", value, step=step)
         client.set_terminated(run.info.run_id)
@@ -43,3 +44,16 @@ def test_equal_histories_pass_and_a_last_bit_fails(empty_store, tmp_path) -> Non
     # mlp's reversed histories end on the same value: only gcn's final value moved, by one ulp of 0.5
     assert "final val_mAP: 1 of 2 jobs differ, by at most 1.11e-16" in differ.stdout
     assert "final " not in same.stdout
+
+
+def test_a_store_with_two_results_for_one_key_compares_neither(empty_store, tmp_path) -> None:
+    """An ablation's run at another learning rate is another key; two results of one key (a param outside the
+    key differs) cannot be matched: said, and left out, never compared with one picked at random."""
+    lr = ("gcn", [0.1, 0.2], {"train.lr": "0.05"})  # another key: compared with its own
+    twice = ("mlp", [0.9, 0.9], {"train.epochs": "2"})  # mlp seed=0 again, another result
+    a = _store(empty_store, tmp_path / "a" / "m.db", [0.25, 0.5], also=(lr, twice))
+    b = _store(empty_store, tmp_path / "b" / "m.db", [0.25, 0.5], also=(lr,))
+    done = _compare(a, b)
+    assert done.returncode == 0
+    assert "ambiguous: model=mlp seed=0: 2 and 1 different results with these choices" in done.stdout
+    assert "2 jobs in both stores (3 and 3 in each); 2 identical, 0 differ, 1 ambiguous" in done.stdout
