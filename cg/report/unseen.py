@@ -84,11 +84,11 @@ def build(inputs: Inputs) -> Page:
     figures.update(confusion)
     parts.append(confusion_section(drawn) if drawn else "")
     parts.append(left_out(inputs, house, nested))
-    zero_shot = [[frames[(0, arch)] for _, arch in COLUMNS if (0, arch) in frames] for frames in (house, nested)]
-    parts.append(split_rooms(*(used_runs(runs) for runs in zero_shot)))  # zero-shot has every split of the page
+    house_runs = used_runs(list(house.values()))
+    parts.append(split_rooms(house_runs, used_runs(list(nested.values()))))
     parts.append(verdict(gains, nested_gains))
     parts.append(goals(house, nested))
-    parts.append(annotation_agreement(used_runs(list(house.values()))))
+    parts.append(annotation_agreement(house_runs))
     missing = missing_cells(house, nested)
     return Page("unseen.md", "Unseen categories: test objects never seen in training or selection",
                 "unseen categories: zero-shot vs CLIPGraphs vs adapters of CLIP, Housekeep's split and nested CV",

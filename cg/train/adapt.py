@@ -19,7 +19,7 @@ from cg.evaluate.metrics import average_precision
 from cg.evaluate.results import Evaluation
 from cg.features.sources import NodeFeatures
 from cg.train.inference import object_scores
-from cg.train.pipeline import setup, split_tags
+from cg.train.pipeline import setup
 from cg.train.selection import Rounds, best, candidates
 
 
@@ -132,7 +132,7 @@ def prepare_adapter(cfg: DictConfig):
     x_test, test_object = s.queries(s.split.test, "nodes")
 
     def job(tracker) -> Evaluation:
-        tracker.set_tags({**s.features.tags, **split_tags(s)})
+        tracker.set_tags(s.tags())
         members = [select_member(adapter, grid, plan, labelled, s.features.x[:, cols], s.features.rooms[:, cols],
                                  x_test[:, cols], name) for name, cols in member_blocks(cfg, s.features)]
         tracker.log_metrics(selection_metrics(members, grid, plan, labelled))

@@ -41,6 +41,19 @@ class Setup:
     object_room: torch.Tensor  # (O,) true room index of each object
     truth: np.ndarray  # (O, R) bool
 
+    def tags(self) -> dict[str, str | int]:
+        """The features' tags, the split's node counts and each part's rooms (``cg.split.rooms.<part>``:
+        ``room:count,...`` over the rooms in order, the part's distinct objects counted by ``object_room``,
+        which for a graph run is taken before :func:`relabelled`): constants of the config and the data, so
+        tags, not metrics."""
+        tags: dict[str, str | int] = {**self.features.tags,
+                                      **{f"cg.split.{name}": n for name, n in self.split.sizes().items()}}
+        for name in ("train", "val", "test"):
+            objects = torch.unique(self.features.node_object[getattr(self.split, name)])
+            counts = torch.bincount(self.object_room[objects], minlength=len(self.features.room_names)).tolist()
+            tags[f"cg.split.rooms.{name}"] = ",".join(f"{r}:{n}" for r, n in zip(self.features.room_names, counts))
+        return tags
+
     def queries(self, nodes: torch.Tensor, mode: str) -> tuple[torch.Tensor, torch.Tensor]:
         """Query features and their objects: the nodes themselves, or their objects' text embeddings."""
         node_object = self.features.node_object[nodes]
@@ -81,24 +94,12 @@ def prepare_zero_shot(cfg: DictConfig) -> Job:
     s = setup(cfg)
 
     def job(tracker) -> Evaluation:
-        tracker.set_tags({**s.features.tags, **split_tags(s)})
+        tracker.set_tags(s.tags())
         x, node_object = s.queries(s.split.test, cfg.inference.query)
         objects, scores = object_scores(cosine_scores(x, s.features.rooms), node_object)
         return s.evaluate(objects, scores, cfg.evaluate.ties)
 
     return job
-
-
-def split_tags(s: Setup) -> dict[str, int | str]:
-    """The split's node counts, and each part's rooms (``cg.split.rooms.<part>``: ``room:count,...`` over the
-    rooms in order, the part's distinct objects counted by their released room, whatever ``labels=`` trains
-    on): constants of the config and the data, so tags, not metrics."""
-    tags: dict[str, int | str] = {f"cg.split.{name}": n for name, n in s.split.sizes().items()}
-    for name in ("train", "val", "test"):
-        objects = torch.unique(s.features.node_object[getattr(s.split, name)])
-        counts = torch.bincount(s.object_room[objects], minlength=len(s.features.room_names)).tolist()
-        tags[f"cg.split.rooms.{name}"] = ",".join(f"{room}:{n}" for room, n in zip(s.features.room_names, counts))
-    return tags
 
 
 def relabelled(s: Setup, known: torch.Tensor, source) -> Setup:
@@ -131,7 +132,7 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
     torch.utils.deterministic.fill_uninitialized_memory = False
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
-    tags = {**s.features.tags, **split_tags(s), **annotation_agreement(s.features.objects, s.object_room)}
+    tags = {**s.tags(), **annotation_agreement(s.features.objects, s.object_room)}
     plan = instantiate(cfg.selection)(s.split, s.features.node_object)
     s = relabelled(s, plan.known, instantiate(cfg.labels))
     if plan.cv:  # the fold graphs are built in the run, in order; their K is checked now, drawing nothing
