@@ -40,6 +40,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import cg  # noqa: F401  (first: it quiets torch_geometric's import-time warning)
 import torch
 from hydra.utils import instantiate
 from torch import nn

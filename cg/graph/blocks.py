@@ -10,6 +10,7 @@ per edge), so the blocks are dense but not low rank; the split is exact, not an 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -19,9 +20,18 @@ from torch import Tensor
 from cg.graph.adjacency import csr_transpose, int32_csr
 
 MIN_BLOCK = 64  # nodes: a smaller group's block costs more in product calls than it saves
-# the products choose their dtypes (see BlockAdjacency.to): CPU autocast would cast the sparse rest to
-# bfloat16 too, which torch cannot multiply on CPU
-_own_dtypes = torch.autocast("cpu", enabled=False)
+
+
+def _own_dtypes(product):
+    """Autocast off in ``product(adj, ...)`` on ``adj``'s device: the products choose their dtypes (see
+    :meth:`BlockAdjacency.to`), and CPU autocast would cast the sparse rest to bfloat16 too, which torch
+    cannot multiply on CPU."""
+
+    @functools.wraps(product)
+    def wrapper(adj: BlockAdjacency, *args, **kwargs):
+        with torch.autocast(adj.rest.device.type, enabled=False):
+            return product(adj, *args, **kwargs)
+    return wrapper
 
 
 @dataclass(frozen=True)
@@ -54,13 +64,17 @@ class BlockAdjacency:
         """The dtype the dense blocks multiply in (the rest's when there are none)."""
         return self.blocks[0].dtype if self.blocks else self.rest.dtype
 
-    def to(self, dtype: torch.dtype) -> BlockAdjacency:
+    def to(self, dtype: torch.dtype | None = None, *, device: torch.device | str | None = None) -> BlockAdjacency:
         """The same operator with its dense blocks stored in ``dtype``: products then run in it (``h`` cast to
         it; bfloat16: the CPU's matrix units, float32 accumulation) and return it, the sparse rest's
-        product staying in the rest's dtype (torch has no bfloat16 sparse product on CPU) and added in."""
-        blocks = tuple(b.to(dtype) for b in self.blocks)
-        blocks_t = tuple(low if t is b else t.to(dtype) for b, t, low in zip(self.blocks, self.blocks_t, blocks))
-        return dataclasses.replace(self, blocks=blocks, blocks_t=blocks_t)
+        product staying in the rest's dtype (torch has no bfloat16 sparse product on CPU) and added in.
+        With ``device``, every tensor of it on that device (``None``: where they are)."""
+        moved = lambda t: None if t is None else t.to(device=device)
+        blocks = tuple(b.to(device=device, dtype=dtype) for b in self.blocks)
+        blocks_t = tuple(low if t is b else t.to(device=device, dtype=dtype)
+                         for b, t, low in zip(self.blocks, self.blocks_t, blocks))
+        return dataclasses.replace(self, order=moved(self.order), inverse=moved(self.inverse), blocks=blocks,
+                                   blocks_t=blocks_t, rest=moved(self.rest), rest_t=moved(self.rest_t))
 
     @classmethod
     def from_csr(cls, adj: Tensor, groups: Tensor | None = None, min_density: float = 0.25,
@@ -138,7 +152,7 @@ class BlockAdjacency:
         return _RowsMatmul.apply(self, _RowPlan.of(self, rows), h)
 
     def to_dense(self) -> Tensor:
-        return self.product(torch.eye(self.shape[1], dtype=self.rest.dtype))
+        return self.product(torch.eye(self.shape[1], dtype=self.rest.dtype, device=self.rest.device))
 
 
 @dataclass(frozen=True)
@@ -162,8 +176,8 @@ class _RowPlan:
         if not bool((position[1:] >= position[:-1]).all()):
             position, perm = torch.sort(position)
             rows, unsort = rows[perm], torch.argsort(perm)
-        starts = torch.tensor(adj.starts, dtype=position.dtype)
-        ends = starts + torch.tensor([len(b) for b in adj.blocks], dtype=position.dtype)
+        starts = torch.tensor(adj.starts, dtype=position.dtype, device=position.device)
+        ends = starts + torch.tensor([len(b) for b in adj.blocks], dtype=position.dtype, device=position.device)
         # the blocks are disjoint position ranges, so each one's rows are one span of the sorted positions
         spans = tuple(zip(torch.searchsorted(position, starts).tolist(), torch.searchsorted(position, ends).tolist()))
         block_rows = tuple(block[position[a:b] - start].to(adj.rest.dtype)

@@ -1,6 +1,8 @@
 """The knowledge graph as a PyG ``Data``: object nodes, then room nodes, edges from ``conf/edges``."""
 from __future__ import annotations
 
+import copy
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -78,6 +80,15 @@ class KnowledgeGraph:
     room_nodes: torch.Tensor
     pos_weight: torch.Tensor
     counts: dict[str, int]
+
+    def to(self, device: torch.device | str) -> KnowledgeGraph:
+        """The graph with what the network reads (``data``: features, adjacency, edge list) on ``device``. The
+        node tables stay on the CPU, where the sampler draws from them with a CPU generator: a seed draws
+        the same batches on every device (a training step moves each batch to ``data``'s device)."""
+        data = copy.copy(self.data)  # shallow: this graph's own Data keeps its tensors where they are
+        data.to(device, *[key for key in data.keys() if key != "adj"])
+        data.adj = data.adj.to(device=device)  # not a tensor: Data.to would skip it without a word
+        return dataclasses.replace(self, data=data)
 
 
 def build_graph(

@@ -41,6 +41,11 @@ class Batch:
         nodes, local = torch.unique(self._ids(), return_inverse=True)
         return nodes, Batch(local[:b], local[b:2 * b], local[2 * b:].view(b, k), self.pos_weight)
 
+    def to(self, device: torch.device) -> Batch:
+        """The same batch on ``device`` (no copies where its tensors are there already)."""
+        return Batch(self.anchor.to(device), self.positive.to(device), self.negatives.to(device),
+                     self.pos_weight.to(device))
+
     def _ids(self) -> Tensor:
         return torch.cat([self.anchor, self.positive, self.negatives.flatten()])
 

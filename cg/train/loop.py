@@ -57,13 +57,15 @@ def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable
     :func:`~cg.train.precision.lowered` to it), the loss in float32; returns the loss."""
     model.train()
     optimizer.zero_grad()
-    with autocast(precision, graph.data.x.device):
+    device = graph.data.x.device  # the sampler draws on the CPU (see KnowledgeGraph.to)
+    with autocast(precision, device):
         if sampler.needs_embeddings:
             z = model(graph.data)
-            batch = sampler.sample(generator, z.detach())
+            batch = sampler.sample(generator, z.detach().cpu()).to(device)
         else:  # the loss reads only the sampled nodes: the network's row-wise tail computes just those
             nodes, batch = sampler.sample(generator).compact()
-            z = model(graph.data, rows=nodes)
+            z = model(graph.data, rows=nodes.to(device))
+            batch = batch.to(device)
     loss = loss_fn(*batch.gather(z.float()), batch.pos_weight)
     if not torch.isfinite(loss):
         raise FloatingPointError(f"training loss became {loss.item()}; try a larger loss.temperature or a lower train.lr")
