@@ -55,8 +55,7 @@ from cg.train.loop import adam, loss_function, sampler_for, train_step
 from cg.train.precision import autocast, lowered
 
 MAX_OUTPUT_DIFF, MAX_BF16_REL_DIFF = 1e-4, 0.05
-# the issue's goals on the 2-core CPU: paper-scale bf16 epoch and its share of fp32's; scale S at most
-# 1.2 S times scale 1's epoch; peak RSS
+# the issue's goals on the 2-core CPU: scale 1's bf16 epoch and its share of fp32's; scale S <= 1.2 S x scale 1; RSS
 TARGET_BF16_S, TARGET_BF16_SHARE, TARGET_GROWTH_PER_SCALE, TARGET_RSS_MB = 0.015, 1 / 3, 1.2, 6144
 
 
