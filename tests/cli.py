@@ -12,6 +12,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from hydra_plugins.cg_launchers import THREAD_VARIABLES
+
 ROOT = Path(__file__).resolve().parents[1]
 MIRROR = Path(os.environ.get("CG_DATA_SOURCE") or ROOT.parent / "shared" / "data").resolve()
 TINY_CLIP = {  # an open_clip architecture of 32-d features, small enough to build and run in milliseconds
@@ -51,7 +53,9 @@ class User:
                 "PYTHONPATH": str(ROOT),  # what scripts/env.sh exports
                 "CG_DATA_SOURCE": str(MIRROR), "CG_DATA_DIR": str(self.home / "data"),
                 "CG_CACHE_DIR": str(self.home / "cache"), "CG_OUTPUT_DIR": str(self.outputs),
-                "MLFLOW_TRACKING_URI": self.uri}
+                "MLFLOW_TRACKING_URI": self.uri,
+                # the cores this test may use: a worker of the parallel suite has its share (tests/conftest.py)
+                **{name: os.environ[name] for name in THREAD_VARIABLES if name in os.environ}}
 
     def run(self, line: str, expect: int | None = 0, timeout: float = 600,
             env: dict[str, str] | None = None, cwd: Path = ROOT) -> subprocess.CompletedProcess:

@@ -12,6 +12,8 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
+from hydra_plugins.cg_launchers import cap_threads, threads_per_job
+
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -23,9 +25,15 @@ SLOW_FILES = ("tests/test_entry_points.py", "tests/tracking/test_store.py", "tes
 
 
 def pytest_configure(config) -> None:
-    """xdist keeps the files in the order below (by default it puts the files with the most tests first)."""
+    """xdist keeps the files in the order below (by default it puts the files with the most tests first), and
+    each of its workers computes on its share of the cores, as the parallel launcher caps its workers: two
+    workers of two torch threads each on 2 cores spend a third of their CPU time waiting on each other's
+    threads (the train, model and graph tests took 111 s instead of 69)."""
     if hasattr(config.option, "loadscopereorder"):
         config.option.loadscopereorder = False
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))  # set in each worker, before this runs
+    if workers > 1:
+        cap_threads(threads_per_job(workers, None))
 
 
 def pytest_collection_modifyitems(items) -> None:
