@@ -2,8 +2,9 @@
 
 - the full grid (``python -m cg.run -m +ablation=full hydra/launcher=parallel train.progress=false``, 540
   jobs) writing to a sqlite file vs to a tracking server (``scripts/tracking_server.sh`` over PostgreSQL);
-- a 20-trial sweep (``sweeps/temperature_k.yaml``) run by 2 workers at once, on the default sqlite study
-  (both in one folder) vs a PostgreSQL study (each in its own folder, as on two machines).
+- a 20-trial sweep (``sweeps/temperature_k.yaml``) run by 2 workers at once, each on its share of the
+  cores, on the default sqlite study (both in one folder) vs a PostgreSQL study (each in its own folder, as
+  on two machines).
 
 Each measurement starts from an empty store and study; the data is fetched once before any is timed.
 
@@ -27,6 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the test suite's service helpers: the same PostgreSQL and server start
 
+from hydra_plugins.cg_launchers import THREAD_VARIABLES, threads_per_job  # noqa: E402
 from tests.services import postgres, tracking_server  # noqa: E402
 
 GRID = "+ablation=full hydra/launcher=parallel train.progress=false"
@@ -56,7 +58,10 @@ def sweep(home: Path, env: dict[str, str], trials: int, overrides: list[str], st
         return [sys.executable, "-m", "cg.sweep", "sweeps/temperature_k.yaml", "--n-trials", str(trials), *where,
                 *overrides]
 
-    return timed([worker(0), worker(1)], {**env, "MLFLOW_TRACKING_URI": f"sqlite:///{home / 'mlflow.db'}",
+    # each worker on its share of the cores, as the launchers cap their jobs: two of all the cores each
+    # spend much of their CPU time waiting on each other's threads
+    share = {name: str(threads_per_job(2, None)) for name in THREAD_VARIABLES}
+    return timed([worker(0), worker(1)], {**env, **share, "MLFLOW_TRACKING_URI": f"sqlite:///{home / 'mlflow.db'}",
                                           "CG_OUTPUT_DIR": str(home / "outputs")})
 
 
