@@ -58,8 +58,8 @@ def sweep(home: Path, env: dict[str, str], trials: int, overrides: list[str], st
         return [sys.executable, "-m", "cg.sweep", "sweeps/temperature_k.yaml", "--n-trials", str(trials), *where,
                 *overrides]
 
-    # each worker on its share of the cores, as the launchers cap their jobs: two of all the cores each
-    # spend much of their CPU time waiting on each other's threads
+    # each worker on its share of the cores, as the launchers cap their jobs: two workers on all the cores
+    # spend most of their time waiting on each other's threads
     share = {name: str(threads_per_job(2, None)) for name in THREAD_VARIABLES}
     return timed([worker(0), worker(1)], {**env, **share, "MLFLOW_TRACKING_URI": f"sqlite:///{home / 'mlflow.db'}",
                                           "CG_OUTPUT_DIR": str(home / "outputs")})
