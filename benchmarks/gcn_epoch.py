@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import os
 import statistics
@@ -122,12 +123,8 @@ def references(shape: tuple, graph: KnowledgeGraph, cfg, memory_gb: float) -> di
     out = {}
     for name in fits:
         kwargs = {"_target_": targets[name]} if targets[name] else {}
-        out[name] = (instantiate(cfg.model.net, **kwargs), _with_data(graph, forms[name]()))
+        out[name] = (instantiate(cfg.model.net, **kwargs), dataclasses.replace(graph, data=forms[name]()))
     return out
-
-
-def _with_data(graph: KnowledgeGraph, data: Data) -> KnowledgeGraph:
-    return KnowledgeGraph(data, graph.node_object, graph.node_room, graph.room_nodes, graph.pos_weight, graph.counts)
 
 
 def time_epochs(model: nn.Module, graph: KnowledgeGraph, cfg, epochs: int, warmup: int,

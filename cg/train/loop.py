@@ -61,7 +61,7 @@ def train_step(model, graph: KnowledgeGraph, sampler: Sampler, loss_fn: Callable
     with autocast(precision, device):
         if sampler.needs_embeddings:
             z = model(graph.data)
-            batch = sampler.sample(generator, z.detach().cpu()).to(device)
+            batch = sampler.sample(generator, z.detach()).to(device)  # it scores on z's device, draws on the CPU
         else:  # the loss reads only the sampled nodes: the network's row-wise tail computes just those
             nodes, batch = sampler.sample(generator).compact()
             z = model(graph.data, rows=nodes.to(device))
