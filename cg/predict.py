@@ -34,19 +34,14 @@ _FIELDS = {"state_dict": dict, "net": dict, "rooms": torch.Tensor, "room_names":
 def download_bundle(run_id: str, tracking_uri: str, into: Path) -> Path:
     """The run's ``predictor.pt``, downloaded into ``into``; a missing store, run or bundle is a UserError."""
     import mlflow
-    from mlflow.exceptions import MlflowException
-    from mlflow.tracking import MlflowClient
 
-    from cg.tracking.store import sqlite_path
+    from cg.tracking.store import client_for, find_run, sqlite_path
 
     path = sqlite_path(tracking_uri)
     if path is not None and not path.is_file():  # MLflow would create an empty store and find nothing
         raise UserError(f"--tracking-uri {tracking_uri}: no such store ({path} does not exist)")
-    client = MlflowClient(tracking_uri)
-    try:
-        run = client.get_run(run_id)
-    except MlflowException:
-        raise UserError(f"--run {run_id}: no such run in {tracking_uri}") from None
+    client = client_for(tracking_uri)
+    run = find_run(client, run_id, tracking_uri)
     if BUNDLE not in {item.path for item in client.list_artifacts(run_id)}:
         method = run.data.params.get("method", "?")
         raise UserError(f"--run {run_id}: the run (method={method}) has no {BUNDLE}; only trained runs save one")

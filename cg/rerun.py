@@ -28,7 +28,7 @@ from cg.config import check_targets, compose, project_targets, validate
 from cg.errors import UserError, reported
 from cg.outputs import output_root
 from cg.tracking import RunContext
-from cg.tracking.store import open_store
+from cg.tracking.store import find_run, open_store
 
 PREFIX = ["python", "-m", "cg.run"]
 RERUN_TAG = "cg.rerun_of"  # on a rerun: the id of the run it repeats
@@ -86,7 +86,7 @@ def compare(original: Run, again: Run) -> Comparison:
 
 def chosen_runs(client: MlflowClient, experiment_id: str, args: argparse.Namespace) -> list[Run]:
     if args.run:
-        return [client.get_run(run_id) for run_id in args.run]
+        return [find_run(client, run_id, args.tracking_uri) for run_id in args.run]
     if args.page:
         return [client.get_run(run_id) for run_id in page_runs(args.tracking_uri, args.experiment, args.page)]
     found = client.search_runs([experiment_id], "attributes.status = 'FINISHED' and tags.`cg.role` = 'job'",

@@ -98,6 +98,16 @@ def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tm
     ("method=prototypes method.adapter.lr=0", "method.adapter.lr=0: expected a number > 0"),
     ("method=prototypes labels=housekeep_top labels.min_agreement=2", "labels.min_agreement=2"),
     ("train.precision=fp16", "train.precision='fp16': expected one of"),
+    ("protocol.split.seed=abc", "protocol.split.seed='abc': expected an integer >= 0"),
+    ("protocol=seen protocol.split.seed=-2", "protocol.split.seed=-2: expected an integer >= 0"),
+    ("protocol=seen protocol.split.use_released_split=maybe", "protocol.split.use_released_split='maybe'"),
+    ("protocol.split.fold=3", "protocol.split.fold=3: needs protocol.split.folds"),  # not Housekeep's split in silence
+    ("method=prototypes method.search.temperature=[0.05,0]", "method.search.temperature=0: expected values > 0"),
+    ("method=prototypes method.search.pull=-0.1", "method.search.pull=-0.1: expected values >= 0"),
+    ("method=wise method.search.alpha=[-0.5,1]", "method.search.alpha=-0.5: expected values >= 0"),
+    ("method=cache method.search.beta=[1,-1]", "method.search.beta=-1: expected values >= 0"),
+    ("method=cache ~method.search.beta", "method.search must set exactly ['alpha', 'beta', 'temperature'] (missing ['beta']"),
+    ("method=wise +method.search.pull=1", "(missing [], unknown ['pull'])"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)
@@ -110,6 +120,10 @@ def test_out_of_range_values_are_named(override, message, tmp_path):
     "protocol.split.folds=3 protocol.split.fold=2",
     "selection=cv selection.folds=2",
     "seed=0",
+    "protocol.split.seed=0 protocol.split.fold=0",
+    "method=prototypes method.search.pull=0",
+    "method=wise method.search.alpha=0",
+    "method=cache method.search.alpha=0 method.search.beta=0",
 ])
 def test_a_value_at_its_minimum_is_accepted(override, tmp_path):
     validate(compose_config(override.split(), tmp_path))

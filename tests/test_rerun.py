@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from mlflow.tracking import MlflowClient
 
+from cg.tracking.store import open_store
 from tests.cli import User, one_line_error
 
 
@@ -39,3 +40,10 @@ def test_a_command_naming_a_foreign_target_is_refused(real_data, tmp_path):
                                    "python -m cg.run method=baseline encoder.source._target_=os.system")
     done = user.run(f"python -m cg.rerun --run {run['run_uuid']}", expect=None)
     one_line_error(done, f"run {run['run_uuid']}: refused _target_='os.system'")
+
+
+def test_a_run_id_the_store_does_not_hold_is_one_line(tmp_path):
+    user = User(tmp_path)
+    open_store(user.uri, "clipgraphs")  # a store with its experiment, and no such run
+    done = user.run(f"python -m cg.rerun --run 0123abcd --tracking-uri {user.uri}", expect=None)
+    one_line_error(done, f"--run 0123abcd: no such run in {user.uri}")

@@ -110,6 +110,7 @@ def test_an_internal_error_keeps_its_traceback(shell, monkeypatch):
 @pytest.mark.parametrize("args, message", [
     ("sampling.k=-1", "sampling.k=-1: expected a finite value > 0"),
     ("protocol.split.folds=2", "protocol.split.folds=2: expected an integer >= 3"),
+    ("tracking.uri=http://127.0.0.1:1", "tracking URI http://127.0.0.1:1: no store answers there (Connection refused)"),
 ])
 def test_from_a_fresh_interpreter(real_data, tmp_path, args, message):
     user = User(tmp_path)

@@ -41,13 +41,16 @@ def write(out: Path, pages: list[Page], given: Inputs) -> None:
     if foreign:
         raise UserError(f"--out {out}: {', '.join(foreign)} already exist and were not written by cg.report; "
                         "expected a new folder or one that cg.report wrote")
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in sorted(written_before - set(files)):
-        (out / stale).unlink(missing_ok=True)
-    for name, data in sorted(files.items()):
-        (out / name).write_bytes(data)
-        print(f"wrote {out / name}")
-    (out / MANIFEST).write_text("".join(f"{name}\n" for name in sorted(files)))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for stale in sorted(written_before - set(files)):
+            (out / stale).unlink(missing_ok=True)
+        for name, data in sorted(files.items()):
+            (out / name).write_bytes(data)
+            print(f"wrote {out / name}")
+        (out / MANIFEST).write_text("".join(f"{name}\n" for name in sorted(files)))
+    except OSError as error:
+        raise UserError(f"--out {out}: cannot write there ({error.strerror}: {error.filename})") from None
 
 
 def _manifest(out: Path) -> set[str]:

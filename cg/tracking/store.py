@@ -14,15 +14,21 @@ from __future__ import annotations
 
 import fcntl
 import logging
+import re
 import sqlite3
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import requests
+import sqlalchemy
+from mlflow.entities import Run
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.pool import NullPool
 
 from cg.errors import UserError
 from cg.tracking.liveness import reap
@@ -39,10 +45,13 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
     if path is not None and not create and not path.is_file():
         raise UserError(f"tracking URI {uri}: no such store ({path} does not exist)")
     with _schema_lock(path), _quiet(*SCHEMA_LOGGERS):
-        client = MlflowClient(uri)
-        found = client.get_experiment_by_name(experiment)  # a fresh sqlite store gets its tables here
+        client = client_for(uri)
+        try:
+            found = client.get_experiment_by_name(experiment)  # a fresh sqlite store gets its tables here
+        except (MlflowException, SQLAlchemyError) as error:  # a store that answers but refuses us
+            raise UserError(f"tracking URI {shown(uri)}: {error}") from None
         if found is None and not create:
-            raise UserError(f"tracking URI {uri}: no experiment {experiment!r} in this store")
+            raise UserError(f"tracking URI {shown(uri)}: no experiment {experiment!r} in this store")
         experiment_id = found.experiment_id if found else _create(client, experiment, path)
         if found is not None and found.tags.get("mlflow.experimentKind") is None:
             client.set_experiment_tag(experiment_id, "mlflow.experimentKind", EXPERIMENT_TAGS["mlflow.experimentKind"])
@@ -50,6 +59,55 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
             use_wal(path)
     reap(client, experiment_id, by=" ".join(["python", *sys.argv]))
     return client, experiment_id
+
+
+def client_for(uri: str) -> MlflowClient:
+    """A client of the store at ``uri``; a ``UserError`` when its scheme is unknown or nothing answers there."""
+    _answers(uri)
+    try:
+        return MlflowClient(uri)
+    except (MlflowException, SQLAlchemyError) as error:  # an unknown scheme or database driver
+        raise UserError(f"tracking URI {shown(uri)}: {error}") from None
+
+
+def shown(uri: str) -> str:
+    """``uri`` with its password, if it carries one, as ``***`` (messages end up in logs and terminals)."""
+    return re.sub(r"(//[^:/@]+):[^@/]*@", r"\1:***@", uri)
+
+
+def find_run(client: MlflowClient, run_id: str, uri: str) -> Run:
+    """The run ``run_id`` of the store at ``uri``; a ``UserError`` naming it when there is none."""
+    try:
+        return client.get_run(run_id)
+    except MlflowException:
+        raise UserError(f"--run {run_id}: no such run in {uri}") from None
+
+
+def _answers(uri: str) -> None:
+    """Knock once on a server store: MLflow retries an unreachable one for minutes (a database ~100 s, an
+    ``mlflow server`` ~4 min) before its traceback, where a mistyped host or port deserves one line now."""
+    scheme = uri.split(":", 1)[0].split("+", 1)[0]
+    try:
+        if scheme in ("http", "https"):
+            requests.get(f"{uri.rstrip('/')}/health", timeout=10)
+        elif scheme in ("postgresql", "mysql", "mssql"):
+            engine = sqlalchemy.create_engine(uri, poolclass=NullPool)
+            with engine.connect():
+                pass
+            engine.dispose()
+    except requests.exceptions.SSLError:
+        return  # certificates are MLflow's to configure (MLFLOW_TRACKING_INSECURE_TLS, ..._SERVER_CERT_PATH)
+    except ImportError as error:
+        raise UserError(f"tracking URI {shown(uri)}: its database driver is not installed ({error})") from None
+    except (requests.exceptions.ConnectionError, requests.exceptions.Timeout, SQLAlchemyError) as error:
+        raise UserError(f"tracking URI {shown(uri)}: no store answers there ({_reason(error)})") from None
+
+
+def _reason(error: BaseException) -> str:
+    """The socket's own words where there are some ("Connection refused"), else the message's first line."""
+    text = str(error).strip()
+    found = re.search(r"\[Errno -?\d+\] ([^'\"()\]]+)", text)
+    return found.group(1).strip() if found else (text.splitlines() or [type(error).__name__])[0]
 
 
 @contextmanager

@@ -6,6 +6,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from cg.errors import ConfigError
+from cg.model.adapters import check_settings
 from cg.train.selection import candidates
 
 ADAPTER_METHODS = "method=prototypes|wise|cache"
@@ -16,7 +17,8 @@ def check_methods(cfg: DictConfig) -> None:
     averaged ensembles need an adapter method."""
     adapter = "adapter" in cfg.method
     if adapter:
-        candidates(OmegaConf.to_container(cfg.method.search, resolve=True))
+        grid = candidates(OmegaConf.to_container(cfg.method.search, resolve=True))
+        check_settings(instantiate(cfg.method.adapter), {key: [c[key] for c in grid] for key in grid[0]})
         _numbers(cfg.method.adapter, "method.adapter", {"steps": (int, 0), "lr": (float, None)})
     combine = OmegaConf.select(cfg, "arch.combine", default="concat")  # the schema checked its value
     if cfg.method.name != "clipgraphs" or adapter:

@@ -27,6 +27,11 @@ class Split:
         return {name: len(getattr(self, name)) for name in ("train", "val", "test")}
 
 
+def _check_seed(seed: object) -> None:
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"protocol.split.seed={seed!r}: expected an integer >= 0")
+
+
 def _nodes_of(features: NodeFeatures, objects: set[str]) -> torch.Tensor:
     wanted = torch.tensor([o in objects for o in features.objects])
     return torch.nonzero(wanted[features.node_object]).flatten()
@@ -41,7 +46,10 @@ class UnseenObjects:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        _check_seed(self.seed)
         if self.folds is None:
+            if self.fold != 0:  # else a user asking for fold 3 would silently get Housekeep's split
+                raise ConfigError(f"protocol.split.fold={self.fold!r}: needs protocol.split.folds (null: Housekeep's split)")
             return
         if not isinstance(self.folds, int) or self.folds < 3:  # a test fold, a val fold and one to train on
             raise ConfigError(f"protocol.split.folds={self.folds!r}: expected an integer >= 3 (or null)")
@@ -80,6 +88,9 @@ class SeenImages:
     use_released_split: bool = False
 
     def __post_init__(self) -> None:
+        _check_seed(self.seed)
+        if not isinstance(self.use_released_split, bool):
+            raise ConfigError(f"protocol.split.use_released_split={self.use_released_split!r}: expected true or false")
         ratio = list(self.ratio)
         if len(ratio) != 3 or not all(isinstance(r, int) and r > 0 for r in ratio):
             raise ConfigError(f"protocol.split.ratio={ratio}: expected three positive integers train:val:test")

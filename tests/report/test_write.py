@@ -46,6 +46,17 @@ def test_a_rerun_replaces_and_removes_only_what_it_wrote(store, tmp_path):
     assert set((out / MANIFEST).read_text().split()) == written
 
 
+def test_a_folder_that_cannot_be_written_is_one_line(store, tmp_path, capsys):
+    (tmp_path / "a-file").write_text("not a folder")
+    out = tmp_path / "a-file" / "reports"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--out", str(out), "--tracking-uri", store])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count("\n") == 1, err
+    assert f"--out {out}: cannot write there (Not a directory: {out})" in err
+    assert (tmp_path / "a-file").read_text() == "not a folder"
+
+
 def test_the_command_refuses_a_store_that_does_not_exist(tmp_path):
     user = User(tmp_path)
     done = user.run(f"python -m cg.report --tracking-uri sqlite:///{tmp_path / 'mlfow.db'}", expect=None)

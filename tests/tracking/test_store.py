@@ -13,9 +13,11 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags, reap
+from cg.errors import UserError
 from cg.tracking.store import open_store
 from tests.cli import ROOT, User
 from tests.conftest import new_store
+from tests.services import free_port
 
 
 def test_several_commands_on_a_fresh_sqlite_store_at_once(real_data, tmp_path):
@@ -92,3 +94,20 @@ def test_only_runs_whose_process_is_certainly_gone_are_ended(client_and_experime
         assert run.info.status == status, name
         assert (FAILURE_TAG in run.data.tags) == (status == "FAILED"), name
     assert os.getpid() == int(pid)
+
+
+@pytest.mark.parametrize("uri, reason", [
+    # the message of the one knock on the door; MLflow's own, minutes of retries later, reads otherwise
+    ("http://127.0.0.1:{port}", "no store answers there (Connection refused)"),
+    ("postgresql://cg@127.0.0.1:{port}/cg", "no store answers there ("),
+    ("postgresql://cg:secret@127.0.0.1:{port}/cg", "no store answers there ("),
+    ("sqlite+bogus:///{port}.db", "Can't load plugin: sqlalchemy.dialects:sqlite.bogus"),
+    ("bogus://nowhere", "got unsupported URI 'bogus://nowhere'"),
+])
+def test_a_store_that_cannot_be_used_is_one_user_error_naming_it(uri, reason):
+    uri = uri.format(port=free_port())
+    with pytest.raises(UserError) as raised:
+        open_store(uri, "clipgraphs")
+    said = str(raised.value)
+    assert said.startswith(f"tracking URI {uri.replace(':secret@', ':***@')}: ") and reason in said, said
+    assert "secret" not in said  # a password stays out of terminals and logs
