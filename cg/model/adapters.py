@@ -29,9 +29,12 @@ def _problems(weights: Tensor, settings: dict[str, Tensor]) -> tuple[Tensor, dic
 
 
 def check_settings(adapter, settings: dict[str, list[float]]) -> None:
-    """``ConfigError`` unless ``settings`` name exactly the adapter's ``SETTINGS`` and every candidate value
-    is at least its minimum (``None``: above 0), before anything is fitted with them."""
-    names, method = adapter.SETTINGS, adapter.METHOD
+    """``ConfigError`` unless ``settings`` name exactly the ``SETTINGS`` of ``adapter`` (a class or an instance)
+    and every candidate value is at least its minimum (``None``: above 0), before anything is fitted with them.
+    An adapter of a user's own that declares no ``SETTINGS`` checks its settings itself."""
+    names, method = getattr(adapter, "SETTINGS", None), getattr(adapter, "METHOD", "?")
+    if names is None:
+        return
     missing, extra = [n for n in names if n not in settings], sorted(set(settings) - set(names))
     if missing or extra:
         raise ConfigError(f"method={method}: method.search must set exactly {list(names)} "

@@ -14,6 +14,7 @@ from optuna.trial import FrozenTrial, Trial
 from sqlalchemy.exc import IntegrityError, ProgrammingError
 
 from cg.sweep.spec import ParamSpec, SweepSpec
+from cg.tracking.store import knock
 
 SCHEMA_TRIES = 3  # creating the storage's tables, when other workers are creating them too
 
@@ -67,6 +68,7 @@ def make_pruner(spec: SweepSpec) -> optuna.pruners.BasePruner:
 def make_storage(url: str, spec: SweepSpec, on_stale: Callable[[Study, FrozenTrial], None]) -> RDBStorage:
     """An RDB storage with heartbeats: a trial whose process died is failed after the grace period
     and handed to ``on_stale`` (which retries it)."""
+    knock(url, "--storage")
     # several local workers may write to one sqlite file: wait for its lock instead of failing at once
     engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
     for attempt in range(SCHEMA_TRIES):

@@ -27,6 +27,7 @@ from cg.sweep.parent import Tracking
 from cg.sweep.search import make_pruner, make_sampler, make_storage
 from cg.sweep.spec import SweepSpec, SweepSpecError
 from cg.sweep.trial import COUNTED, Objective, Surplus, SweepError
+from cg.tracking.store import shown
 
 STUDY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 MAX_FAILED_IN_A_ROW = 5  # trials that raise (e.g. a diverged loss) are resampled, but not forever
@@ -67,8 +68,9 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
     with study_lock(directory):
         tracking = Tracking.open(full.tracking.uri, full.tracking.experiment)
         study, storage = _open_study(spec, name, storage_url, tracking)
-        parent = tracking.parent_run(study, storage, spec, " ".join(["python -m cg.sweep", *sys.argv[1:]]), base)
-    out(f"study {name} in {storage_url}: {_counted(study)}/{n_trials} trials done; MLflow parent run {parent}")
+        command = shown(" ".join(["python -m cg.sweep", *sys.argv[1:]]))  # a --storage password stays out of MLflow
+        parent = tracking.parent_run(study, storage, spec, command, base)
+    out(f"study {name} in {shown(storage_url)}: {_counted(study)}/{n_trials} trials done; MLflow parent run {parent}")
     objective = Objective(spec, base, parent, directory, n_trials)
     _optimize(study, objective, n_trials, _Progress(spec, n_trials, out), spec.heartbeat["interval"], out)
     best = _best(study)

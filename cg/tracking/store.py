@@ -46,10 +46,8 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
         raise UserError(f"tracking URI {uri}: no such store ({path} does not exist)")
     with _schema_lock(path), _quiet(*SCHEMA_LOGGERS):
         client = client_for(uri)
-        try:
+        with _refused(uri):  # a store that answers but refuses us
             found = client.get_experiment_by_name(experiment)  # a fresh sqlite store gets its tables here
-        except (MlflowException, SQLAlchemyError) as error:  # a store that answers but refuses us
-            raise UserError(f"tracking URI {shown(uri)}: {error}") from None
         if found is None and not create:
             raise UserError(f"tracking URI {shown(uri)}: no experiment {experiment!r} in this store")
         experiment_id = found.experiment_id if found else _create(client, experiment, path)
@@ -63,15 +61,22 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
 
 def client_for(uri: str) -> MlflowClient:
     """A client of the store at ``uri``; a ``UserError`` when its scheme is unknown or nothing answers there."""
-    _answers(uri)
-    try:
+    knock(uri)
+    with _refused(uri):  # an unknown scheme or database driver
         return MlflowClient(uri)
-    except (MlflowException, SQLAlchemyError) as error:  # an unknown scheme or database driver
+
+
+@contextmanager
+def _refused(uri: str) -> Iterator[None]:
+    try:
+        yield
+    except (MlflowException, SQLAlchemyError) as error:
         raise UserError(f"tracking URI {shown(uri)}: {error}") from None
 
 
 def shown(uri: str) -> str:
-    """``uri`` with its password, if it carries one, as ``***`` (messages end up in logs and terminals)."""
+    """``uri`` (or a command line holding URIs) with each password as ``***``: messages end up in logs and
+    terminals, commands in MLflow."""
     return re.sub(r"(//[^:/@]+):[^@/]*@", r"\1:***@", uri)
 
 
@@ -83,9 +88,10 @@ def find_run(client: MlflowClient, run_id: str, uri: str) -> Run:
         raise UserError(f"--run {run_id}: no such run in {uri}") from None
 
 
-def _answers(uri: str) -> None:
-    """Knock once on a server store: MLflow retries an unreachable one for minutes (a database ~100 s, an
-    ``mlflow server`` ~4 min) before its traceback, where a mistyped host or port deserves one line now."""
+def knock(uri: str, name: str = "tracking URI") -> None:
+    """Knock once on a server store (``name`` says which option gave ``uri``): MLflow retries an unreachable one
+    for minutes (a database ~100 s, an ``mlflow server`` ~4 min) and Optuna ends in a traceback, where a
+    mistyped host or port deserves one line now."""
     scheme = uri.split(":", 1)[0].split("+", 1)[0]
     try:
         if scheme in ("http", "https"):
@@ -98,9 +104,9 @@ def _answers(uri: str) -> None:
     except requests.exceptions.SSLError:
         return  # certificates are MLflow's to configure (MLFLOW_TRACKING_INSECURE_TLS, ..._SERVER_CERT_PATH)
     except ImportError as error:
-        raise UserError(f"tracking URI {shown(uri)}: its database driver is not installed ({error})") from None
+        raise UserError(f"{name} {shown(uri)}: its database driver is not installed ({error})") from None
     except (requests.exceptions.ConnectionError, requests.exceptions.Timeout, SQLAlchemyError) as error:
-        raise UserError(f"tracking URI {shown(uri)}: no store answers there ({_reason(error)})") from None
+        raise UserError(f"{name} {shown(uri)}: no store answers there ({_reason(error)})") from None
 
 
 def _reason(error: BaseException) -> str:

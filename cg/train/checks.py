@@ -2,7 +2,7 @@
 MLflow run exists: each raises ConfigError naming the key, the value and what was expected."""
 from __future__ import annotations
 
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from cg.errors import ConfigError
@@ -18,7 +18,7 @@ def check_methods(cfg: DictConfig) -> None:
     adapter = "adapter" in cfg.method
     if adapter:
         grid = candidates(OmegaConf.to_container(cfg.method.search, resolve=True))
-        check_settings(instantiate(cfg.method.adapter), {key: [c[key] for c in grid] for key in grid[0]})
+        check_settings(get_class(cfg.method.adapter._target_), {key: [c[key] for c in grid] for key in grid[0]})
         _numbers(cfg.method.adapter, "method.adapter", {"steps": (int, 0), "lr": (float, None)})
     combine = OmegaConf.select(cfg, "arch.combine", default="concat")  # the schema checked its value
     if cfg.method.name != "clipgraphs" or adapter:

@@ -16,7 +16,9 @@ from cg.sweep.__main__ import main
 from cg.sweep.parent import Tracking
 from cg.sweep.study import _optimize, _Progress
 from cg.sweep.trial import Objective
+from tests.cli import User, one_line_error
 from tests.conftest import compose_config
+from tests.services import free_port
 from tests.sweep.conftest import counted_runs, start_worker, sweep_runs, trial_states, wait_for
 
 COUNTED = {"COMPLETE", "PRUNED"}
@@ -160,3 +162,11 @@ def test_a_live_trial_failed_as_stale_by_another_worker_does_not_stop_this_one(t
     _optimize(study, objective, 1, _Progress(load_spec(tiny_spec), 1, lines.append), 1, lines.append)
     assert [t.state for t in study.trials] == [TrialState.FAIL, TrialState.COMPLETE]
     assert any("failed as stale by another" in line for line in lines)
+
+
+def test_a_storage_where_nothing_answers_is_one_line_before_any_run(tmp_path):
+    user = User(tmp_path)
+    storage = f"postgresql://cg:secret@127.0.0.1:{free_port()}/cg"
+    done = user.run(f"python -m cg.sweep sweeps/temperature_k.yaml --n-trials 1 --storage {storage}", expect=None)
+    one_line_error(done, f"--storage {storage.replace(':secret@', ':***@')}: no store answers there (")
+    assert "secret" not in done.stderr and not user.runs()  # the study never opened: no parent run

@@ -12,9 +12,9 @@ import time
 import pytest
 from mlflow.tracking import MlflowClient
 
-from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags, reap
 from cg.errors import UserError
-from cg.tracking.store import open_store
+from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags, reap
+from cg.tracking.store import open_store, shown
 from tests.cli import ROOT, User
 from tests.conftest import new_store
 from tests.services import free_port
@@ -111,3 +111,10 @@ def test_a_store_that_cannot_be_used_is_one_user_error_naming_it(uri, reason):
     said = str(raised.value)
     assert said.startswith(f"tracking URI {uri.replace(':secret@', ':***@')}: ") and reason in said, said
     assert "secret" not in said  # a password stays out of terminals and logs
+
+
+def test_shown_masks_every_password_of_a_command_line_and_nothing_else():
+    line = "python -m cg.sweep s.yaml --storage postgresql://cg:pw@db:5432/o tracking.uri=http://a:b@h:5000/x@y"
+    assert shown(line) == "python -m cg.sweep s.yaml --storage postgresql://cg:***@db:5432/o tracking.uri=http://a:***@h:5000/x@y"
+    for plain in ("sqlite:////tmp/m.db", "postgresql://cg@db/o", "http://h:5000/path@x"):
+        assert shown(plain) == plain
