@@ -22,6 +22,7 @@ from cg.evaluate.figures import confusion_figure
 from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import JOB_TAG, job_failed
+from cg.tracking.store import shown
 
 log = logging.getLogger("cg.run")  # not __main__ under python -m
 
@@ -65,7 +66,7 @@ def result_line(tracker: Tracker, metrics: dict[str, float], uri: str) -> str:
     query keeps MLflow 3 from opening a training run in its GenAI view)."""
     hits = "/".join(f"{metrics[f'hit{k}']:.3f}" for k in (1, 3, 5))
     return (f"run {tracker.name} {tracker.run_id}: test mAP {metrics['mAP']:.4f}, Hit@1/3/5 {hits} "
-            f"({int(metrics['n_objects'])} objects); mlflow ui --backend-store-uri {uri}, then "
+            f"({int(metrics['n_objects'])} objects); mlflow ui --backend-store-uri {shown(uri)}, then "
             f"#/experiments/{tracker.experiment_id}/runs/{tracker.run_id}?workflowType=machine_learning")
 
 

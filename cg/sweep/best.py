@@ -16,8 +16,13 @@ from cg.sweep.spec import SweepSpec
 
 
 def best_overrides(spec: SweepSpec, base: tuple[str, ...], trial: FrozenTrial) -> list[str]:
-    """Everything the trial ran with: the fixed and command-line overrides, then its chosen values."""
-    return [*base, *(override(p.key, trial.params[p.key]) for p in spec.params)]
+    """What the trial ran with, as a recipe: the fixed and command-line overrides, then its chosen values.
+
+    The ``tracking`` group's overrides are left out: where runs are logged belongs to the command that reruns
+    the recipe, and a database URI's password must not land in a config file that may be committed."""
+    kept = [line for line, item in zip(base, OverridesParser.create().parse_overrides(list(base)))
+            if item.key_or_group.split(".")[0] != "tracking"]
+    return [*kept, *(override(p.key, trial.params[p.key]) for p in spec.params)]
 
 
 def experiment_config(overrides: list[str]) -> dict:

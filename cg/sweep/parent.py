@@ -23,7 +23,7 @@ from sqlalchemy.exc import IntegrityError
 
 from cg.sweep.spec import SweepSpec
 from cg.tracking.mlflow_run import Tracker, git_commit, run_tags
-from cg.tracking.store import open_store
+from cg.tracking.store import open_store, shown
 
 PARENT_ATTR = "mlflow_parent_run_id"
 
@@ -91,13 +91,13 @@ def study_params(spec: SweepSpec, name: str, base: tuple[str, ...]) -> dict[str,
     """What defines a study, as its parent run's params: its name, objective and direction, the file's
     ``n_trials``, the sampler and pruner (``sampler.name``, ``sampler.seed``, ...), each searched key's
     distribution (``space.loss.temperature``: ``float[0.01,1] log``) and each fixed override as written
-    (``fixed.train.epochs``: ``100``; the file's, then the command line's, which win)."""
+    (``fixed.train.epochs``: ``100``; the file's, then the command line's, which win; a password as ``***``)."""
     params = {"study": name, "objective": spec.objective, "direction": spec.direction, "n_trials": spec.n_trials}
     params |= {f"sampler.{key}": value for key, value in spec.sampler.items()}
     params |= {f"pruner.{key}": value for key, value in spec.pruner.items()}
     params |= {f"space.{param.key}": param.describe() for param in spec.params}
     for item in OverridesParser.create().parse_overrides(list(base)):
-        params[f"fixed.{item.key_or_group}"] = item.input_line.partition("=")[2]
+        params[f"fixed.{item.key_or_group}"] = shown(item.input_line.partition("=")[2])
     return params
 
 

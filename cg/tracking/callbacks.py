@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 from cg.errors import USAGE_ERROR, one_line
 from cg.tracking.liveness import process_tags
 from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit, run_tags
-from cg.tracking.store import open_store
+from cg.tracking.store import open_store, shown
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
 JOB_TAG = "cg.job"  # a multirun job's number, on its run
@@ -23,7 +23,7 @@ def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) ->
     """Say in one line that a multirun's job failed, and record it on the parent (read when the multirun ends).
 
     ``hydra`` is the job's Hydra config (its number and overrides), ``tracking`` the job's ``tracking`` group."""
-    line = f"job {hydra.job.num} ({' '.join(hydra.overrides.task)}): {one_line(error)}"
+    line = shown(f"job {hydra.job.num} ({' '.join(hydra.overrides.task)}): {one_line(error)}")
     print(f"error: {line}", file=sys.stderr)
     parent = os.environ.get(PARENT_RUN_ENV)
     if parent:
@@ -69,7 +69,7 @@ class ParentRunCallback(Callback):
         client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
         arguments = " ".join(sys.argv[1:])
         tags = {**run_tags("parent", f"python -m cg.run {arguments}", git_commit()), **process_tags()}
-        self.run_id = client.create_run(experiment_id, tags=tags, run_name=f"multirun {arguments}").info.run_id
+        self.run_id = client.create_run(experiment_id, tags=tags, run_name=shown(f"multirun {arguments}")).info.run_id
         os.environ[PARENT_RUN_ENV], os.environ[COMMIT_ENV] = self.run_id, tags["cg.commit"]
         # a job's exception stops the sweep before on_multirun_end; the parent must not stay RUNNING
         atexit.register(self._end, config, early=True)

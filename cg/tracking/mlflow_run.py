@@ -26,7 +26,7 @@ from cg.config import default_choices
 from cg.tracking.liveness import process_tags
 from cg.tracking.machine import machine_tags
 from cg.tracking.params import run_name, run_params
-from cg.tracking.store import open_store
+from cg.tracking.store import open_store, shown
 
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
 # set by the multirun callback too: the jobs of one multirun share its commit instead of asking git each
@@ -117,8 +117,9 @@ def run_tags(role: str, command: str, commit: str, source: str = "cg.run") -> di
     """What every run of ours says about where it came from: its role (``job``, ``parent``, ``trial``,
     ``sweep``), the command and commit, the machine, and what ``mlflow ui`` shows as its Source, User and
     Git Commit (MLflow's fluent API would set those; ``source`` is the entry point). Outside a git checkout
-    (``commit`` is ``unknown``) there is no ``mlflow.source.git.commit``."""
-    tags = {"cg.role": role, "cg.command": command, "cg.commit": commit, "mlflow.source.name": source,
+    (``commit`` is ``unknown``) there is no ``mlflow.source.git.commit``. A password in the command (a
+    ``tracking.uri`` of a database) is kept out: everyone who reads the store reads its tags."""
+    tags = {"cg.role": role, "cg.command": shown(command), "cg.commit": commit, "mlflow.source.name": source,
             "mlflow.source.type": "LOCAL", "mlflow.user": getpass.getuser(), **machine_tags()}
     if commit != "unknown":
         tags["mlflow.source.git.commit"] = commit.removesuffix("-dirty")
@@ -135,6 +136,22 @@ def git_commit(cwd: Path = Path(__file__).resolve().parent) -> str:
         return commit + ("-dirty" if run("status", "--porcelain", "--untracked-files=no").strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def config_text(cfg: DictConfig) -> str:
+    """``cfg`` resolved, as YAML, each password as ``***``: what a run records of its config."""
+    return shown(OmegaConf.to_yaml(cfg, resolve=True))
+
+
+def log_hydra_dir(tracker: Tracker, hydra_dir: Path) -> None:
+    """Log Hydra's job files (``config.yaml``, ``hydra.yaml``, ``overrides.yaml``) under ``hydra/``, each
+    password in them as ``***`` (:func:`~cg.tracking.store.shown`); the folder as it is when none holds one."""
+    files = {path.name: path.read_text() for path in sorted(hydra_dir.iterdir()) if path.is_file()}
+    if all(shown(text) == text for text in files.values()):
+        tracker.log_dir(hydra_dir, "hydra")
+        return
+    for name, text in files.items():
+        tracker.log_text(shown(text), f"hydra/{name}")
 
 
 @contextmanager
@@ -159,9 +176,9 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
     tracker = Tracker(client, run.info.run_id, context.on_metrics, run.info.run_name, experiment_id)
     try:
         tracker.log_params({**run_params(cfg, choices), **context.params})
-        tracker.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        tracker.log_text(config_text(cfg), "config.yaml")
         if hydra_dir is not None and hydra_dir.is_dir():
-            tracker.log_dir(hydra_dir, "hydra")
+            log_hydra_dir(tracker, hydra_dir)
         yield tracker
         status = "FINISHED"
     except RunStopped:

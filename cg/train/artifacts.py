@@ -7,6 +7,7 @@ import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
+from cg.tracking.mlflow_run import config_text
 from cg.train.inference import room_embeddings
 
 
@@ -43,10 +44,10 @@ def _pyplot():
 def predictor_bundle(cfg, model, rooms: torch.Tensor, features) -> dict:
     """Everything ``python -m cg.predict`` needs, loadable with ``torch.load(weights_only=True)``: the weights,
     the network's config, the room embeddings ``(R, D)``, the objects' text features ``(O, d)`` the run was
-    given (a query for a known name needs no CLIP model) and the run's resolved config."""
+    given (a query for a known name needs no CLIP model) and the run's resolved config (passwords masked)."""
     return {"state_dict": model.state_dict(), "net": OmegaConf.to_container(cfg.model.net, resolve=True),
             "rooms": rooms, "room_names": list(features.room_names), "objects": list(features.objects),
-            "object_text": features.object_text, "config": OmegaConf.to_yaml(cfg, resolve=True)}
+            "object_text": features.object_text, "config": config_text(cfg)}
 
 
 def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Tensor, scores: torch.Tensor) -> None:

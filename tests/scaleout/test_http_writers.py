@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 from mlflow.tracking import MlflowClient
 
@@ -58,3 +59,33 @@ def test_several_processes_write_to_one_server_at_once(file_server, tmp_path):
         history = sorted(client.get_metric_history(run.info.run_id, "m1"), key=lambda m: m.step)
         assert [m.value for m in history] == list(range(rounds))
         assert [f.path for f in client.list_artifacts(run.info.run_id)] == ["done.txt"]
+
+
+def test_a_password_in_the_tracking_uri_stays_out_of_every_tag_param_and_artifact(file_server, tmp_path):
+    """A store's readers are not all its writers: a multirun given ``tracking.uri`` with a password keeps it out
+    of what it records (the parent's and the job's commands and names, the failed job's line, params, config
+    and Hydra files) and of the lines it prints itself; the server ignores the credentials, so the runs land."""
+    user = User(tmp_path)
+    uri = file_server.replace("http://", "http://me:s3cret@")
+    done = user.run(f"python -m cg.run -m sampling=object_anchor,room_anchor sampling.k=20 train.epochs=3 "
+                    f"train.progress=false train.tsne=false tracking.uri={uri} tracking.experiment=masked "
+                    f"hydra.sweep.dir={tmp_path / 'multirun'}", expect=2)  # object_anchor has too few negatives
+    # our own lines (the failed job's, the finished job's); Hydra's and MLflow's echo what the user typed
+    ours = [line for line in (done.stdout + done.stderr).splitlines() if line.startswith("error: ") or "mlflow ui" in line]
+    assert len(ours) == 2 and all(":***@" in line and "s3cret" not in line for line in ours), ours
+
+    client = MlflowClient(file_server)
+    runs = client.search_runs([client.get_experiment_by_name("masked").experiment_id])
+    assert sorted(r.data.tags["cg.role"] for r in runs) == ["job", "parent"]
+    for run in runs:
+        assert ":***@" in run.data.tags["cg.command"]  # a job's overrides come escaped by Hydra: me\\:***@
+        recorded = [run.info.run_name, *run.data.tags.values(), *run.data.params.values()]
+        assert not [value for value in recorded if "s3cret" in value]
+        folder = Path(client.download_artifacts(run.info.run_id, "", str(tmp_path / run.info.run_id)))
+        files = {path.relative_to(folder).as_posix(): path for path in folder.rglob("*") if path.is_file()}
+        if run.data.tags["cg.role"] == "job":
+            assert {"config.yaml", "hydra/overrides.yaml", "hydra/config.yaml"} <= set(files)
+            assert ":***@" in files["hydra/overrides.yaml"].read_text()
+        else:
+            assert ":***@" in run.data.tags["cg.failed_job.0"]
+        assert not [name for name, path in files.items() if b"s3cret" in path.read_bytes()]

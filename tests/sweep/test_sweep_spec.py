@@ -5,11 +5,13 @@ from pathlib import Path
 
 import optuna
 import pytest
-from optuna.distributions import FloatDistribution
+from optuna.distributions import FloatDistribution, IntDistribution
 
 from cg.sweep import SweepSpecError, load_spec
 from cg.sweep.__main__ import main
+from cg.sweep.best import best_overrides, write_best
 from cg.sweep.compose import check_space
+from cg.sweep.parent import study_params
 from cg.sweep.study import _Progress
 from tests.conftest import ROOT
 from tests.sweep.conftest import TINY
@@ -125,3 +127,18 @@ def test_a_progress_line_says_what_a_trial_tried_got_and_took(tiny_spec, monkeyp
                                               distributions={"loss.temperature": FloatDistribution(0.01, 1.0)}, value=0.5))
     progress(study, study.trials[0])
     assert lines == ["[1/4] trial 0 best_val_mAP 0.5000 | loss.temperature=0.1235 | best 0.5000 (trial 0) | 12.5 s"]
+
+
+def test_the_best_recipe_leaves_the_tracking_overrides_and_their_password_out(tiny_spec, tmp_path):
+    """The exported file may be committed: where runs are logged (and a database's password) stays the rerunning
+    command's business; the study's params keep the override, its password masked."""
+    spec = load_spec(tiny_spec)
+    base = ("train.epochs=6", "tracking.uri=postgresql://cg:s3cret@db/mlflow", "tracking=default", "seed=3")
+    trial = optuna.trial.create_trial(params={"loss.temperature": 0.5, "sampling.k": 4}, value=0.5,
+                                      distributions={"loss.temperature": FloatDistribution(0.01, 50.0),
+                                                     "sampling.k": IntDistribution(1, 16)})
+    assert best_overrides(spec, base, trial) == ["train.epochs=6", "seed=3", "loss.temperature=0.5", "sampling.k=4"]
+    text = write_best(tmp_path, "tiny", spec, base, trial).read_text()
+    assert "tracking" not in text and "epochs: 6" in text and "seed: 3" in text
+    params = study_params(spec, "tiny", base)
+    assert params["fixed.tracking.uri"] == "postgresql://cg:***@db/mlflow" and params["fixed.seed"] == "3"
