@@ -108,6 +108,14 @@ def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tm
     ("method=cache method.search.beta=[1,-1]", "method.search.beta=-1: expected values >= 0"),
     ("method=cache ~method.search.beta", "method.search must set exactly ['alpha', 'beta', 'temperature'] (missing ['beta']"),
     ("method=wise +method.search.pull=1", "(missing [], unknown ['pull'])"),
+    ("model.net.dropout=1.0", "model.net.dropout=1.0: expected a probability in [0, 1)"),
+    ("model=mlp model.net.hidden=[256,0]", "model.net.hidden=[256, 0], out_dim=128: expected widths >= 1"),
+    ("model.net.out_dim=-2", "out_dim=-2: expected widths >= 1"),
+    ("model=gat model.net.heads=0", "model.net.heads=0: expected an integer >= 1"),
+    ("model=propagation model.net.hops=0", "model.net.hops=0: expected >= 1"),
+    ("+model.net.residual=true", "model.net.residual=true needs out_dim == in_dim, got 128 != 1024"),
+    ("model.net.in_dim=512", "model.net.in_dim=512: expected arch.dim=1024, the features' width"),
+    ("model=sage +model.net.bogus=1", "model.net: _Stack.__init__() got an unexpected keyword argument 'bogus'"),
 ])
 def test_out_of_range_values_are_named(override, message, tmp_path):
     cfg = compose_config(override.split(), tmp_path)
@@ -124,6 +132,8 @@ def test_out_of_range_values_are_named(override, message, tmp_path):
     "method=prototypes method.search.pull=0",
     "method=wise method.search.alpha=0",
     "method=cache method.search.alpha=0 method.search.beta=0",
+    "model.net.dropout=0 model.net.hidden=[1] model.net.out_dim=1",
+    "model=gat model.net.heads=1",
 ])
 def test_a_value_at_its_minimum_is_accepted(override, tmp_path):
     validate(compose_config(override.split(), tmp_path))

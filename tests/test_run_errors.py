@@ -73,6 +73,8 @@ CASES = [
     (["arch=nope"], "Could not find 'arch/nope' Available options in 'arch': convnext ensemble_concat ensemble_mean rn50 vit"),
     (["sampling.kk=3"], "Could not override 'sampling.kk'"),
     (["+sampling.kk=3"], "sampling.kk: not a key of this config group"),
+    (["model.net.dropout=1.5"], "model.net.dropout=1.5: expected a probability in [0, 1)"),
+    (["model=room_nodes", "model.net.n_rooms=5"], "model.net.n_rooms=5: expected the data's 17 rooms"),
 ]
 
 

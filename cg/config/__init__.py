@@ -7,9 +7,11 @@ width against ``arch.dim``) run where the data is loaded, still before a run is 
 from __future__ import annotations
 
 import math
+import re
 import typing
 from pathlib import Path
 
+import torch
 import yaml
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
@@ -22,11 +24,12 @@ from omegaconf.errors import OmegaConfBaseException
 
 from cg.config.schemas import Config
 from cg.errors import ConfigError
-from cg.train.checks import check_methods
+from cg.train.checks import check_methods, check_network
 
 __all__ = ["CONF", "ConfigError", "check_targets", "compose", "default_choices", "project_targets", "validate"]
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
+_ARGUMENTS = re.compile(r"unexpected keyword argument|missing \d+ required")  # Python's binding errors of a call
 
 
 def compose(overrides: list[str], with_hydra: bool = False, conf: Path = CONF) -> DictConfig:
@@ -96,7 +99,10 @@ def validate(cfg: DictConfig) -> Config:
     checked = OmegaConf.to_object(merged)
     checked.check()
     check_methods(cfg)
-    _build_split(cfg)
+    _build(cfg.protocol.split, "protocol.split")  # the split needs the features to run, not to be built
+    if OmegaConf.select(cfg, "model.net") is not None:  # meta: no memory, no initialisation, ~5 ms
+        check_network(cfg)
+        _build(cfg.model.net, "model.net", "meta")
     return checked
 
 
@@ -112,13 +118,20 @@ def _check_finite(node: object, key: str) -> None:
         raise ConfigError(f"{key}={node}: expected a finite number")
 
 
-def _build_split(cfg: DictConfig) -> None:
-    """The split needs the features to run, not to be built: building it checks its own fields."""
+def _build(node: DictConfig, key: str, device: str = "cpu") -> None:
+    """Build ``node`` on ``device`` for its class's own checks of its fields: the ``ValueError`` of a
+    constructor that refuses a value, or Python's refusal of a key it does not take, becomes the
+    ``ConfigError`` naming ``key``; any other error is a bug."""
     try:
-        instantiate(cfg.protocol.split)
+        with torch.device(device):
+            instantiate(node)
     except InstantiationException as error:
-        if isinstance(error.__cause__, ConfigError):
-            raise error.__cause__ from None
+        cause = error.__cause__
+        if isinstance(cause, ConfigError):
+            raise cause from None
+        if isinstance(cause, ValueError) or isinstance(cause, TypeError) and _ARGUMENTS.search(str(cause)):
+            message = _first_line(cause)
+            raise ConfigError(message if message.startswith(key) else f"{key}: {message}") from None
         raise
 
 

@@ -51,6 +51,10 @@ class _Stack(nn.Module):
     def __init__(self, in_dim: int, hidden: list[int], out_dim: int, dropout: float, negative_slope: float,
                  residual: bool = False):
         super().__init__()
+        if any(not isinstance(width, int) or width < 1 for width in [*hidden, out_dim]):
+            raise ValueError(f"model.net.hidden={list(hidden)}, out_dim={out_dim}: expected widths >= 1")
+        if not 0 <= dropout < 1:
+            raise ValueError(f"model.net.dropout={dropout}: expected a probability in [0, 1)")
         if residual and out_dim != in_dim:
             raise ValueError(f"model.net.residual=true needs out_dim == in_dim, got {out_dim} != {in_dim}")
         widths = [in_dim, *hidden]
@@ -109,6 +113,8 @@ class GATEncoder(_Stack):
     needs_edge_list = True
 
     def __init__(self, *args, heads: int = 1, **kwargs):
+        if not isinstance(heads, int) or heads < 1:
+            raise ValueError(f"model.net.heads={heads}: expected an integer >= 1")
         self.heads = heads
         super().__init__(*args, **kwargs)
 

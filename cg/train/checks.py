@@ -31,6 +31,16 @@ def check_methods(cfg: DictConfig) -> None:
                          " fit; a graph needs one room per object (labels=housekeep_top or released)")
 
 
+def check_network(cfg: DictConfig, n_rooms: int | None = None) -> None:
+    """``model.net`` fits its inputs: the features' width ``arch.dim`` and, once the data says how many rooms
+    there are (``n_rooms``), a network with a node per room has that many."""
+    net, dim = cfg.model.net, OmegaConf.select(cfg, "arch.dim")
+    if "in_dim" in net and dim is not None and net.in_dim != dim:
+        raise ConfigError(f"model.net.in_dim={net.in_dim}: expected arch.dim={dim}, the features' width")
+    if n_rooms is not None and "n_rooms" in net and net.n_rooms != n_rooms:
+        raise ConfigError(f"model.net.n_rooms={net.n_rooms}: expected the data's {n_rooms} rooms")
+
+
 def _numbers(node, where: str, kinds: dict[str, tuple[type, int | None]]) -> None:
     """Each present key is a number of its kind, >= the given minimum (None: > 0)."""
     for key, (kind, minimum) in kinds.items():

@@ -23,6 +23,7 @@ from cg.graph.build import isolated
 from cg.graph.soft_scores import agreement_with, best_room
 from cg.tracking import Tracker
 from cg.train.artifacts import log_training_artifacts
+from cg.train.checks import check_network
 from cg.train.graph_cv import cross_validated
 from cg.train.inference import object_scores
 from cg.train.loop import check_sampler
@@ -132,6 +133,7 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
     torch.utils.deterministic.fill_uninitialized_memory = False
     generator = torch.Generator().manual_seed(cfg.seed)
     s = setup(cfg)
+    check_network(cfg, len(s.features.room_names))
     tags = {**s.tags(), **annotation_agreement(s.features.objects, s.object_room)}
     plan = instantiate(cfg.selection)(s.split, s.features.node_object)
     s = relabelled(s, plan.known, instantiate(cfg.labels))
