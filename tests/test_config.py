@@ -62,11 +62,11 @@ def test_a_misspelt_key_is_hydras_error(tmp_path):
     ("train.deterministic=maybe", "train.deterministic='maybe': expected true or false"),
     ("arch.pretrained=[1]", "arch.pretrained=[1]: expected a string or null"),
     ("+sampling.kk=3", "sampling.kk: not a key of this config group"),
-    ("edges.spec.same_room.mode=3", "same_room.mode must be one of"),
+    ("edges.spec.same_room.mode=3", "edges.spec.same_room.mode='3': expected one of uniform_random, constant"),
 ])
 def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tmp_path):
     cfg = compose_config([override], tmp_path)  # composes: option files carry no schema of their own
-    with pytest.raises(ValueError, match=re.escape(message)):
+    with pytest.raises(ConfigError, match=re.escape(message)):
         validate(cfg)
 
 
@@ -108,6 +108,8 @@ def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tm
     ("method=cache method.search.beta=[1,-1]", "method.search.beta=-1: expected values >= 0"),
     ("method=cache ~method.search.beta", "method.search must set exactly ['alpha', 'beta', 'temperature'] (missing ['beta']"),
     ("method=wise +method.search.pull=1", "(missing [], unknown ['pull'])"),
+    ("edges.spec.same_room.low=0.9 edges.spec.same_room.high=0.1",
+     "edges.spec.same_room.low=0.9: expected <= edges.spec.same_room.high=0.1"),
     ("model.net.dropout=1.0", "model.net.dropout=1.0: expected a probability in [0, 1)"),
     ("model=mlp model.net.hidden=[256,0]", "model.net.hidden=[256, 0], out_dim=128: expected widths >= 1"),
     ("model.net.out_dim=-2", "out_dim=-2: expected widths >= 1"),

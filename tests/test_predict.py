@@ -95,6 +95,19 @@ def test_a_pickle_that_would_run_code_is_refused(tmp_path, capsys, victims):
     assert "weights_only=False" not in err and not victims["mark"].exists()
 
 
+@pytest.mark.parametrize("write, message", [
+    (None, "cannot read it (No such file or directory)"),
+    (lambda path: path.write_text("junk\n"), "not a torch file (an unknown format)"),  # legacy format's magic lookup
+    (lambda path: path.mkdir(), "cannot read it (Is a directory)"),
+], ids=["absent", "text", "folder"])
+def test_a_checkpoint_that_is_no_torch_file_is_named(tmp_path, capsys, write, message):
+    path = tmp_path / "predictor.pt"
+    if write:
+        write(path)
+    code, _, err = predict(path, capsys)
+    assert code == 2 and err == f"error: {path}: {message}\n", err
+
+
 def test_from_a_fresh_interpreter(tmp_path, victims):
     torch.save(bundle(crafted(victims)["builtins.open"]), tmp_path / "crafted.pt")
     done = User(tmp_path).run(f"python -m cg.predict --checkpoint {tmp_path / 'crafted.pt'} --text bowl", expect=None)

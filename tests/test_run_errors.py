@@ -97,6 +97,19 @@ def test_a_bad_feature_store_is_one_line_and_no_run(shell, tmp_path, dim, edit, 
     assert not store_made
 
 
+@pytest.mark.parametrize("names, message", [
+    (lambda objects, rooms: ([*objects[:-1], "unicorn"], rooms), "objects ['unicorn'] are not in objects.txt"),
+    (lambda objects, rooms: (objects, rooms[::-1]), "room rows ['utility_room', "),
+], ids=["unknown-object", "room-order"])
+def test_a_store_of_other_objects_or_rooms_is_one_line_and_no_run(shell, tmp_path, names, message):
+    store = tmp_path / "store.safetensors"  # made elsewhere, e.g. extracted with extract.objects=folders
+    objects, rooms = names(data.objects(), data.rooms())
+    synth_store(store, objects, rooms, 2, 1024, seed=0)
+    code, err, store_made = shell("features=images", f"extract.store={store}", "protocol=seen")
+    assert code == 2 and err.count("\n") == 1 and message in err and str(store) in err, err
+    assert not store_made
+
+
 def test_an_internal_error_keeps_its_traceback(shell, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("a bug of ours")

@@ -58,6 +58,10 @@ def load_tensors(path: str | Path) -> Any:
     except pickle.UnpicklingError as error:
         raise DataError(f"{path}: refused to load ({refusal(error)}): only tensors and plain containers are "
                         "read from a file, since anything else would run code it names") from None
+    except OSError as error:
+        raise DataError(f"{path}: cannot read it ({error.strerror or type(error).__name__})") from None
+    except KeyError:  # torch's legacy format looked up the file's first bytes as its magic number
+        raise DataError(f"{path}: not a torch file (an unknown format)") from None
     except (RuntimeError, EOFError, ValueError) as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise DataError(f"{path}: not a torch file ({first})") from None

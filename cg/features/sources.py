@@ -113,13 +113,13 @@ class ImageStoreFeatures:
         known = set(data.objects())
         unknown = sorted((set(store.object_names) | set(store.image_objects)) - known)
         if unknown:
-            raise ValueError(f"feature store {path}: objects {unknown[:5]} are not in objects.txt")
+            raise FeatureError(f"feature store {path}: objects {unknown[:5]} are not in objects.txt")
         if store.room_names != data.rooms():
-            raise ValueError(f"feature store {path}: room rows {store.room_names} must follow rooms.txt")
+            raise FeatureError(f"feature store {path}: room rows {store.room_names} must follow rooms.txt")
         index = {n: i for i, n in enumerate(store.object_names)}
         missing = sorted(set(store.image_objects) - set(index))
         if missing:
-            raise ValueError(f"feature store {path}: images of {missing[:5]} have no object text row")
+            raise FeatureError(f"feature store {path}: images of {missing[:5]} have no object text row")
         node_object = torch.tensor([index[o] for o in store.image_objects])
         tags = {"cg.features.store": str(path), "cg.features.model": str(store.meta.get("model")),
                 "cg.features.random_init": str(bool(store.meta.get("random_init"))).lower(),

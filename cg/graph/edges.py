@@ -59,10 +59,11 @@ class SameRoomEdges:
     value: float = 0.6
 
     def __post_init__(self) -> None:
+        key = "edges.spec.same_room"
         if self.mode not in SAME_ROOM_MODES:
-            raise ValueError(f"same_room.mode must be one of {SAME_ROOM_MODES}, got {self.mode!r}")
+            raise ConfigError(f"{key}.mode={self.mode!r}: expected one of {', '.join(SAME_ROOM_MODES)}")
         if self.low > self.high:
-            raise ValueError(f"same_room.low ({self.low}) must be <= high ({self.high})")
+            raise ConfigError(f"{key}.low={self.low}: expected <= {key}.high={self.high}")
 
 
 @dataclass
