@@ -132,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every rerun")
     args = parser.parse_intermixed_args(argv)
     with reported():
+        for option, value in (("--sample", args.sample), ("--threads", args.threads)):
+            if value is not None and value < 1:
+                raise UserError(f"{option} {value}: expected >= 1")
         client, experiment_id = open_store(args.tracking_uri, args.experiment, create=False)
         runs = chosen_runs(client, experiment_id, args)
         if args.sample is not None:

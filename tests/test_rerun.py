@@ -1,8 +1,10 @@
 """``python -m cg.rerun`` finds a run whose numbers no longer come out of its own command."""
 from __future__ import annotations
 
+import pytest
 from mlflow.tracking import MlflowClient
 
+from cg.rerun import main
 from cg.tracking.store import open_store
 from tests.cli import User, one_line_error
 
@@ -47,3 +49,11 @@ def test_a_run_id_the_store_does_not_hold_is_one_line(tmp_path):
     open_store(user.uri, "clipgraphs")  # a store with its experiment, and no such run
     done = user.run(f"python -m cg.rerun --run 0123abcd --tracking-uri {user.uri}", expect=None)
     one_line_error(done, f"--run 0123abcd: no such run in {user.uri}")
+
+
+@pytest.mark.parametrize("args", [["--sample", "-3"], ["--sample", "0"], ["--threads", "0"]])
+def test_a_count_below_one_is_refused_before_the_store_is_read(tmp_path, capsys, args):
+    missing = f"sqlite:///{tmp_path / 'absent.db'}"  # refused first: the store is never opened
+    with pytest.raises(SystemExit) as stopped:
+        main(["--all", "--tracking-uri", missing, *args])
+    assert stopped.value.code == 2 and capsys.readouterr().err == f"error: {' '.join(args)}: expected >= 1\n"

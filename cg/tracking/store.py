@@ -44,7 +44,7 @@ def open_store(uri: str, experiment: str, create: bool = True) -> tuple[MlflowCl
     path = sqlite_path(uri)
     if path is not None and not create and not path.is_file():
         raise UserError(f"tracking URI {uri}: no such store ({path} does not exist)")
-    with _schema_lock(path), _quiet(*SCHEMA_LOGGERS):
+    with _schema_lock(path, uri), _quiet(*SCHEMA_LOGGERS):
         client = client_for(uri)
         with _refused(uri):  # a store that answers but refuses us
             found = client.get_experiment_by_name(experiment)  # a fresh sqlite store gets its tables here
@@ -91,10 +91,12 @@ def find_run(client: MlflowClient, run_id: str, uri: str) -> Run:
 def knock(uri: str, name: str = "tracking URI") -> None:
     """Knock once on a server store (``name`` says which option gave ``uri``): MLflow retries an unreachable one
     for minutes (a database ~100 s, an ``mlflow server`` ~4 min) and Optuna ends in a traceback, where a
-    mistyped host or port deserves one line now."""
+    mistyped host or port deserves one line now. A sqlite file's folder is made, as our stores' are."""
     scheme = uri.split(":", 1)[0].split("+", 1)[0]
     try:
-        if scheme in ("http", "https"):
+        if scheme == "sqlite" and sqlite_path(uri) is not None:
+            _sqlite_folder(sqlite_path(uri), uri, name)
+        elif scheme in ("http", "https"):
             requests.get(f"{uri.rstrip('/')}/health", timeout=10)
         elif scheme in ("postgresql", "mysql", "mssql"):
             engine = sqlalchemy.create_engine(uri, poolclass=NullPool)
@@ -138,12 +140,20 @@ def sqlite_path(uri: str) -> Path | None:
     return Path(database) if database and database != ":memory:" else None
 
 
+def _sqlite_folder(path: Path, uri: str, name: str) -> None:
+    """Make the folder of a sqlite database (sqlite makes none); a ``UserError`` naming ``uri`` where it cannot."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"{name} {shown(uri)}: cannot make its folder {path.parent} ({error.strerror})") from None
+
+
 @contextmanager
-def _schema_lock(path: Path | None) -> Iterator[None]:
+def _schema_lock(path: Path | None, uri: str) -> Iterator[None]:
     if path is None:
         yield
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _sqlite_folder(path, uri, "tracking URI")
     with open(path.with_name(path.name + ".lock"), "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:

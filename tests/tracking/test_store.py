@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import sqlite3
@@ -14,7 +15,7 @@ from mlflow.tracking import MlflowClient
 
 from cg.errors import UserError
 from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags, reap
-from cg.tracking.store import open_store, shown
+from cg.tracking.store import knock, open_store, shown
 from tests.cli import ROOT, User
 from tests.conftest import new_store
 from tests.services import free_port
@@ -118,3 +119,18 @@ def test_shown_masks_every_password_of_a_command_line_and_nothing_else():
     assert shown(line) == "python -m cg.sweep s.yaml --storage postgresql://cg:***@db:5432/o tracking.uri=http://a:***@h:5000/x@y"
     for plain in ("sqlite:////tmp/m.db", "postgresql://cg@db/o", "http://h:5000/path@x"):
         assert shown(plain) == plain
+
+
+def test_a_sqlite_store_whose_folder_cannot_be_made_is_one_line(tmp_path):
+    """sqlite makes no folders: ours are made (a store in a new folder just works), and one that cannot be is
+    named, for a tracking URI and for a sweep's --storage alike."""
+    (tmp_path / "file").write_text("")
+    uri = f"sqlite:///{tmp_path / 'file' / 'under' / 'mlflow.db'}"
+    for name in ("tracking URI", "--storage"):
+        with pytest.raises(UserError, match=re.escape(f"{name} {uri}: cannot make its folder {tmp_path / 'file' / 'under'}")):
+            knock(uri, name)
+    with pytest.raises(UserError, match="cannot make its folder"):
+        open_store(uri, "clipgraphs")
+    fresh = tmp_path / "new" / "deeper" / "mlflow.db"
+    open_store(f"sqlite:///{fresh}", "clipgraphs")
+    assert fresh.is_file()
