@@ -60,7 +60,10 @@ def _synth(args: argparse.Namespace, _overrides: list[str]) -> None:
         raise FeatureError(f"--objects {args.objects}: expected at least 1")
     # named like the CLIPGraphs objects, the tree is what extract's defaults (extract.objects=data) expect
     names = [f"object_{i:03d}" for i in range(args.objects)] if args.generic_names else _data_objects()[:args.objects]
-    paths = synth_tree(args.out, names, args.images_per_object, args.seed, args.size)
+    try:
+        paths = synth_tree(args.out, names, args.images_per_object, args.seed, args.size)
+    except OSError as error:
+        raise FeatureError(f"--out {args.out}: cannot write there ({error.strerror}: {error.filename})") from None
     print(f"wrote {len(paths)} images of {len(names)} objects under {args.out}")
 
 

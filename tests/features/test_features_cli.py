@@ -27,6 +27,15 @@ def test_synth_can_use_the_real_object_names(real_data, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["action_figure", "adjustable_wrench"]
 
 
+def test_synth_into_a_folder_it_cannot_make_is_one_line(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    out = tmp_path / "file" / "tree"
+    with pytest.raises(SystemExit) as stopped:
+        main(["synth", "--out", str(out), "--objects", "1", "--generic-names"])
+    assert stopped.value.code == 2
+    assert capsys.readouterr().err == f"error: --out {out}: cannot write there (Not a directory: {out / 'object_000'})\n"
+
+
 def test_extract_composes_config_yaml_with_overrides(tiny_model, image_tree, tmp_path, capsys):
     overrides = [f"images={image_tree}", f"arch.model={tiny_model}", "arch.pretrained=null", "arch.dim=32",
                  "extract.objects=folders", "extract.rooms=[kitchen,bathroom]", "extract.device=cpu",
