@@ -9,6 +9,7 @@ from typing import Any
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
 
 
 class GridSweeper(BasicSweeper):
@@ -25,6 +26,7 @@ class GridSweeper(BasicSweeper):
     """
 
     def sweep(self, arguments: list[str]) -> Any:
+        self.check_settings()
         self.check_jobs(self._jobs(arguments))
         for callback in self.hydra_context.callbacks.callbacks:  # the MLflow parent run's
             if hasattr(callback, "on_jobs_checked"):
@@ -33,6 +35,18 @@ class GridSweeper(BasicSweeper):
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         """Nothing left to check: ``sweep`` checked every batch before launching the first."""
+
+    def check_settings(self) -> None:
+        """This sweeper's batch size and the launcher's worker count, which the plugins check only once the
+        parent run exists (joblib's ValueError, submitit's bare assertion)."""
+        from cg.config import ConfigError
+
+        batch = self.max_batch_size
+        if batch is not None and not (isinstance(batch, int) and batch >= 1):
+            raise ConfigError(f"hydra.sweeper.max_batch_size={batch!r}: expected null or an integer >= 1")
+        workers = OmegaConf.select(self.config, "hydra.launcher.n_jobs") if self.config is not None else None
+        if workers is not None and not (isinstance(workers, int) and workers != 0):
+            raise ConfigError(f"hydra.launcher.n_jobs={workers!r}: expected an integer >= 1 (joblib's -N: all cores but N-1)")
 
     def check_jobs(self, jobs: Sequence[Sequence[str]]) -> None:
         """Compose and check the first job, then it with each value no earlier check had, in its place."""

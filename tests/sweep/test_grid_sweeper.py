@@ -11,6 +11,7 @@ from hydra.core.plugins import Plugins
 from hydra.utils import get_class
 
 from cg.config import ConfigError, compose
+from tests.cli import User, one_line_error
 from tests.conftest import ROOT, compose_config
 
 TARGET = "hydra_plugins.cg_sweeper.grid_sweeper.GridSweeper"
@@ -68,3 +69,15 @@ def test_a_bad_value_of_an_axis_fails_before_any_job_runs(tmp_path, monkeypatch)
                           text=True, timeout=240)
     assert done.returncode != 0 and "no_such_loss" in done.stderr
     assert not (tmp_path / "mlflow.db").exists()  # no job ran, and no parent run was opened either
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("hydra.launcher.n_jobs=0", "hydra.launcher.n_jobs=0: expected an integer >= 1"),
+    ("hydra.sweeper.max_batch_size=0", "hydra.sweeper.max_batch_size=0: expected null or an integer >= 1"),
+])
+def test_a_launcher_or_sweeper_setting_that_cannot_work_fails_before_the_parent_run(tmp_path, setting, message):
+    """joblib and submitit refuse these only after the parent run exists, in a traceback."""
+    user = User(tmp_path)
+    done = user.run(f"python -m cg.run -m seed=0,1 hydra/launcher=parallel {setting} train.epochs=2", expect=None)
+    one_line_error(done, message)
+    assert not user.store.exists()
