@@ -92,10 +92,10 @@ def knock(uri: str, name: str = "tracking URI") -> None:
     """Knock once on a server store (``name`` says which option gave ``uri``): MLflow retries an unreachable one
     for minutes (a database ~100 s, an ``mlflow server`` ~4 min) and Optuna ends in a traceback, where a
     mistyped host or port deserves one line now. A sqlite file's folder is made, as our stores' are."""
-    scheme = uri.split(":", 1)[0].split("+", 1)[0]
+    scheme, database = uri.split(":", 1)[0].split("+", 1)[0], sqlite_path(uri)
     try:
-        if scheme == "sqlite" and sqlite_path(uri) is not None:
-            _sqlite_folder(sqlite_path(uri), uri, name)
+        if database is not None:
+            _sqlite_folder(database, uri, name)
         elif scheme in ("http", "https"):
             requests.get(f"{uri.rstrip('/')}/health", timeout=10)
         elif scheme in ("postgresql", "mysql", "mssql"):
