@@ -4,13 +4,23 @@ Anything else is a bug of ours and keeps its traceback.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import NoReturn
 
 from hydra.errors import CompactHydraException, InstantiationException
 
 USAGE_ERROR = 2  # what argparse exits with for a bad command line; bad input in general exits the same
+
+
+class CommandLine(argparse.ArgumentParser):
+    """argparse's parser (and its subcommands') whose usage errors end as all bad input does: one line on stderr,
+    exit code 2, where argparse prints its usage block first."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(USAGE_ERROR, f"error: {message} (see {self.prog} --help)\n")
 
 
 class UserError(Exception):

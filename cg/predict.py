@@ -22,7 +22,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from cg.data.safe_pickle import load_tensors
-from cg.errors import UserError, reported
+from cg.errors import CommandLine, UserError, reported
 from cg.evaluate.scores import cosine_scores
 from cg.model.registry import build_encoder
 from cg.train.inference import embed_alone
@@ -124,7 +124,7 @@ def predict(args: argparse.Namespace) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m cg.predict", description=__doc__.splitlines()[0])
+    parser = CommandLine(prog="python -m cg.predict", description=__doc__.splitlines()[0])
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--run", help="MLflow run id of a trained run")
     source.add_argument("--checkpoint", help=f"a {BUNDLE} file (an artifact of every trained run)")

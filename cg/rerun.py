@@ -25,7 +25,7 @@ from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from cg.config import check_targets, compose, project_targets, validate
-from cg.errors import UserError, reported
+from cg.errors import CommandLine, UserError, reported
 from cg.outputs import output_root
 from cg.tracking import RunContext
 from cg.tracking.store import find_run, open_store
@@ -118,7 +118,7 @@ def line(c: Comparison) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m cg.rerun", description=__doc__.splitlines()[0])
+    parser = CommandLine(prog="python -m cg.rerun", description=__doc__.splitlines()[0])
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--run", action="append", help="a run id (repeat for more)")
     which.add_argument("--page", help="the runs a report page is built from, e.g. unseen.md")

@@ -7,7 +7,7 @@ import sys
 from cg.data.fetch import fetch, verify
 from cg.data.manifest import load_manifest
 from cg.data.paths import CACHE_ENV, SOURCE_ENV, cache_dir, cached_path
-from cg.errors import reported
+from cg.errors import CommandLine, reported
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,7 +37,7 @@ def _verify(args: argparse.Namespace) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m cg.data", description="Fetch and verify the cg data files.")
+    parser = CommandLine(prog="python -m cg.data", description="Fetch and verify the cg data files.")
     commands = parser.add_subparsers(dest="command", required=True)
     fetch_cmd = commands.add_parser("fetch", help="copy/download the manifest files into the cache, verified")
     fetch_cmd.add_argument(

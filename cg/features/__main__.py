@@ -11,7 +11,7 @@ import argparse
 import logging
 import sys
 
-from cg.errors import reported
+from cg.errors import CommandLine, reported
 from cg.features.errors import FeatureError
 
 DEFAULT_OBJECTS = 5  # objects a synthetic tree gets without --objects
@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m cg.features", description="CLIP image/text feature stores")
+    parser = CommandLine(prog="python -m cg.features", description="CLIP image/text feature stores")
     commands = parser.add_subparsers(dest="command", required=True)
     synth = commands.add_parser("synth", help="write a synthetic IRONA-style image tree <out>/<object>/<i>.jpg")
     synth.add_argument("--out", required=True, help="folder to write into")

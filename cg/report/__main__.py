@@ -1,14 +1,13 @@
 """``python -m cg.report [--out DIR]``: rebuild the Markdown reports (and sweep figures) from MLflow alone."""
 from __future__ import annotations
 
-import argparse
 import os
 from importlib import resources
 from pathlib import Path
 
 import yaml
 
-from cg.errors import UserError, reported
+from cg.errors import CommandLine, UserError, reported
 from cg.outputs import OUTPUT_ENV, output_root
 from cg.report import ablations, baselines, comparison, images, index, significance, sweeps, unseen
 from cg.report.defaults import paper_defaults
@@ -61,7 +60,7 @@ def _manifest(out: Path) -> set[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m cg.report", description=__doc__)
+    parser = CommandLine(prog="python -m cg.report", description=__doc__)
     parser.add_argument("--out", type=Path, default=output_root() / "reports",
                         help=f"folder to write (default: ${OUTPUT_ENV} or outputs, then /reports)")
     parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))

@@ -12,12 +12,12 @@ from pathlib import Path
 import optuna
 
 from cg.sweep.spec import load_spec
-from cg.errors import reported
+from cg.errors import CommandLine, reported
 from cg.sweep.study import SweepOptions, run_study
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m cg.sweep", description=__doc__.splitlines()[0])
+    parser = CommandLine(prog="python -m cg.sweep", description=__doc__.splitlines()[0])
     parser.add_argument("spec", type=Path, help="search-space file, e.g. sweeps/temperature_k.yaml")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every trial")
     parser.add_argument("--n-trials", type=int, help="total finished + pruned trials (default: the file's)")

@@ -1,0 +1,33 @@
+"""A command line argparse refuses ends as all bad input does: one line on stderr naming what is wrong, exit 2."""
+from __future__ import annotations
+
+import importlib
+
+import pytest
+
+from tests.cli import User, one_line_error
+
+COMMANDS = {  # each command's parser, a mistyped option, and what argparse says of it
+    "cg.data": (["verify", "--everything"], "unrecognized arguments: --everything"),
+    "cg.features": (["synth", "--out", "x", "--objects", "many"], "argument --objects: invalid int value: 'many'"),
+    "cg.predict": (["--text", "whisk"], "one of the arguments --run --checkpoint is required"),
+    "cg.report": (["--output", "x"], "unrecognized arguments: --output x"),
+    "cg.rerun": (["--all", "--threads", "two"], "argument --threads: invalid int value: 'two'"),
+    "cg.sweep": (["s.yaml", "--n-trials", "ten"], "argument --n-trials: invalid int value: 'ten'"),
+}
+
+
+@pytest.mark.parametrize("module", sorted(COMMANDS))
+def test_a_bad_command_line_is_one_line_and_exit_2(module, capsys):
+    argv, message = COMMANDS[module]
+    main = importlib.import_module(module if module in ("cg.rerun", "cg.predict") else f"{module}.__main__").main
+    with pytest.raises(SystemExit) as stopped:
+        main(argv)
+    assert stopped.value.code == 2
+    prog = f"python -m {module}" + (" synth" if module == "cg.features" else "")
+    assert capsys.readouterr().err == f"error: {message} (see {prog} --help)\n"
+
+
+def test_from_a_fresh_interpreter(tmp_path):
+    one_line_error(User(tmp_path).run("python -m cg.report --output x", expect=None),
+                   "error: unrecognized arguments: --output x (see python -m cg.report --help)")
