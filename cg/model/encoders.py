@@ -24,6 +24,10 @@ def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
     return t if rows is None else t[rows]
 
 
+def _number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _of_graph(data: Data, name: str, build: Callable[[Data], object]) -> object:
     """``data[name]``, built by ``build(data)`` the first time an encoder asks and kept on the graph: what a
     layer derives from the graph alone (never from parameters) is computed once per graph, not per forward."""
@@ -53,8 +57,10 @@ class _Stack(nn.Module):
         super().__init__()
         if any(not isinstance(width, int) or width < 1 for width in [*hidden, out_dim]):
             raise ValueError(f"model.net.hidden={list(hidden)}, out_dim={out_dim}: expected widths >= 1")
-        if not 0 <= dropout < 1:
-            raise ValueError(f"model.net.dropout={dropout}: expected a probability in [0, 1)")
+        if not _number(dropout) or not 0 <= dropout < 1:
+            raise ValueError(f"model.net.dropout={dropout!r}: expected a probability in [0, 1)")
+        if not _number(negative_slope):
+            raise ValueError(f"model.net.negative_slope={negative_slope!r}: expected a number")
         if residual and out_dim != in_dim:
             raise ValueError(f"model.net.residual=true needs out_dim == in_dim, got {out_dim} != {in_dim}")
         widths = [in_dim, *hidden]
@@ -164,8 +170,8 @@ class PropagationEncoder(nn.Module):
 
     def __init__(self, in_dim: int, hops: int = 1, init_mix: float = 0.0):
         super().__init__()
-        if hops < 1:
-            raise ValueError(f"model.net.hops={hops}: expected >= 1 (hops=0 is method=zero_shot)")
+        if not isinstance(hops, int) or hops < 1:
+            raise ValueError(f"model.net.hops={hops!r}: expected an integer >= 1 (hops=0 is method=zero_shot)")
         self.hops = hops
         self.mix = nn.Parameter(torch.tensor(float(init_mix)))
 
