@@ -171,8 +171,12 @@ def _mismatch(path: Path, entry: ManifestEntry) -> str | None:
 def _download(entry: ManifestEntry, source: str | None, target: Path) -> None:
     """Copy ``entry`` from ``source`` to a temp file beside ``target``, verify, then move it into place."""
     location = source_location(entry, source)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        handle, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
+    except OSError as error:
+        raise DataError(f"{entry.path}: cannot write into the data cache {target.parent} ({error.strerror}; "
+                        "set CG_DATA_DIR or --dest to a folder you can write)") from None
     tmp = Path(tmp_name)
     try:
         with os.fdopen(handle, "wb") as out:

@@ -107,6 +107,15 @@ def test_bad_download_does_not_replace_cached_file(small_mirror: SmallMirror, tm
     assert snapshot(cache) == before
 
 
+def test_a_cache_that_cannot_be_written_names_the_folder_and_the_setting(small_mirror: SmallMirror, tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("")
+    cache = tmp_path / "file" / "cache"
+    with pytest.raises(DataError) as caught:
+        fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
+    assert str(caught.value).startswith(f"{len(small_mirror.manifest)} of {len(small_mirror.manifest)} files failed")
+    assert f"cannot write into the data cache {cache / 'clipgraphs'} (Not a directory; set CG_DATA_DIR or --dest" in str(caught.value)
+
+
 def test_fetch_replaces_a_tampered_cached_file(small_mirror: SmallMirror, tmp_path: Path) -> None:
     cache = tmp_path / "cache"
     fetch(source=small_mirror.root, dest=cache, manifest=small_mirror.manifest, progress=False)
