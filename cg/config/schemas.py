@@ -8,6 +8,7 @@ keep those nodes as mappings; what a class needs from them is checked when it is
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -36,6 +37,14 @@ def one_of(key: str, value: object, options: tuple) -> None:
     expect(value in options, key, value, f"one of {', '.join('null' if o is None else str(o) for o in options)}")
 
 
+def makeable(key: str, value: str) -> None:
+    """``value`` is a folder, or one that can be made: its nearest existing ancestor is a folder we may write in."""
+    path = Path(value).absolute()
+    found = next(p for p in (path, *path.parents) if p.exists())
+    why = "a file" if not found.is_dir() else None if found == path or os.access(found, os.W_OK) else "not writable"
+    expect(why is None, key, value, f"a folder, or one that can be made ({found} is {why})")
+
+
 def has_target(key: str, node: Target) -> None:
     expect(isinstance(node.get("_target_"), str), key, node, "a mapping with a _target_")
 
@@ -46,6 +55,9 @@ class PathsSchema:
     cache_dir: str = MISSING
     features_dir: str = MISSING
     output_dir: str = MISSING
+
+    def check(self) -> None:  # every run writes its job folder there; the caches are checked where written
+        makeable("paths.output_dir", self.output_dir)
 
 
 @dataclass

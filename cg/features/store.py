@@ -89,9 +89,14 @@ def write_store(path: str | os.PathLike, features: ImageFeatures) -> None:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False)
+    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it over ``path``; a folder that
+    cannot be written is a ``FeatureError`` naming it (``paths.cache_dir``, ``paths.features_dir`` or ``extract.store``)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False)
+    except OSError as error:
+        raise FeatureError(f"{path}: cannot write into {path.parent} ({error.strerror}); check paths.cache_dir "
+                           "(CG_CACHE_DIR), paths.features_dir and extract.store") from None
     try:
         with handle:
             handle.write(data)

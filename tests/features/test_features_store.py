@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import re
 
 import pytest
 import torch
@@ -123,3 +124,11 @@ def test_synth_store_is_deterministic_and_checks_the_mapping(tmp_path):
     with pytest.raises(FeatureError, match="objects without a room \\['bowl'\\], rooms not in 'rooms' \\['attic'\\]"):
         synth_store(tmp_path / "c.safetensors", ["apple", "bowl"], ROOMS, 2, 16, seed=1,
                     object_room={"apple": "attic"})
+
+
+def test_a_store_or_cache_folder_that_cannot_be_made_is_a_feature_error(tmp_path):
+    (tmp_path / "a-file").write_text("")
+    path = tmp_path / "a-file" / "cache" / "shard.safetensors"
+    with pytest.raises(FeatureError, match=re.escape(f"{path}: cannot write into {path.parent} (Not a directory); "
+                                                     "check paths.cache_dir (CG_CACHE_DIR)")):
+        atomic_write_bytes(path, b"new")
