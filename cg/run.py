@@ -21,7 +21,7 @@ from cg.config.schemas import makeable
 from cg.errors import is_user_error, reported
 from cg.evaluate.figures import confusion_figure
 from cg.evaluate.results import Evaluation
-from cg.outputs import OUTPUT_ENV, output_root
+from cg.outputs import OUTPUT_ENV
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import JOB_TAG, job_failed
 from cg.tracking.store import shown
@@ -92,7 +92,8 @@ def cli() -> None:
     """``python -m cg.run``: a bad config value or command line ends in one line and exit code 2."""
     os.environ["HYDRA_FULL_ERROR"] = "1"  # errors reach ``reported`` instead of Hydra's own printer
     with reported():
-        makeable(OUTPUT_ENV, str(output_root()))  # Hydra makes its job folder there before any check of ours
+        if os.environ.get(OUTPUT_ENV):  # Hydra makes its job folder there before any check of ours
+            makeable(OUTPUT_ENV, os.environ[OUTPUT_ENV])
         main()
 
 
