@@ -70,6 +70,14 @@ def test_a_wrong_type_or_key_is_named_before_anything_runs(override, message, tm
         validate(cfg)
 
 
+def test_an_output_folder_under_a_file_is_named(tmp_path):
+    (tmp_path / "a-file").write_text("")
+    cfg = compose_config([f"paths.output_dir={tmp_path / 'a-file' / 'out'}"], tmp_path)
+    with pytest.raises(ConfigError, match=re.escape(f"paths.output_dir='{tmp_path / 'a-file' / 'out'}': expected a "
+                                                    f"folder, or one that can be made ({tmp_path / 'a-file'} is a file)")):
+        validate(cfg)
+
+
 @pytest.mark.parametrize("override, message", [
     ("sampling.k=0", "sampling.k=0: expected a finite value > 0"),
     ("loss.temperature=-1", "loss.temperature=-1.0"),

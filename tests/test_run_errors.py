@@ -133,14 +133,14 @@ def test_from_a_fresh_interpreter(real_data, tmp_path, args, message):
     assert not user.store.exists()
 
 
-def test_an_output_folder_under_a_file_is_one_line_before_hydra_makes_the_job_folder(real_data, tmp_path):
-    user, blocker = User(tmp_path), tmp_path / "a-file"
+def test_an_output_folder_under_a_file_is_one_line_before_hydra_makes_the_job_folder(shell, tmp_path, monkeypatch):
+    blocker = tmp_path / "a-file"
     blocker.write_text("")
-    done = user.run("python -m cg.run train.epochs=2", expect=None, env={"CG_OUTPUT_DIR": str(blocker / "out")})
-    one_line_error(done, f"CG_OUTPUT_DIR='{blocker / 'out'}': expected a folder, or one that can be made ({blocker} is a file)")
-    done = user.run(f"python -m cg.run -m seed=0,1 paths.output_dir={blocker / 'o'} train.epochs=2", expect=None)
-    one_line_error(done, f"paths.output_dir='{blocker / 'o'}': expected a folder, or one that can be made")
-    assert not user.store.exists()
+    monkeypatch.setenv("CG_OUTPUT_DIR", str(blocker / "out"))
+    code, err, store_made = shell()
+    assert code == 2 and not store_made
+    assert err == f"error: CG_OUTPUT_DIR='{blocker / 'out'}': expected a folder, or one that can be made ({blocker} is a file)\n"
+
 
 
 def test_a_bad_job_of_a_multirun_fails_alone(real_data, tmp_path):

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import subprocess
 import sys
 
@@ -11,7 +12,6 @@ from hydra.core.plugins import Plugins
 from hydra.utils import get_class
 
 from cg.config import ConfigError, compose
-from tests.cli import User, one_line_error
 from tests.conftest import ROOT, compose_config
 
 TARGET = "hydra_plugins.cg_sweeper.grid_sweeper.GridSweeper"
@@ -75,9 +75,11 @@ def test_a_bad_value_of_an_axis_fails_before_any_job_runs(tmp_path, monkeypatch)
     ("hydra.launcher.n_jobs=0", "hydra.launcher.n_jobs=0: expected an integer >= 1"),
     ("hydra.sweeper.max_batch_size=0", "hydra.sweeper.max_batch_size=0: expected null or an integer >= 1"),
 ])
-def test_a_launcher_or_sweeper_setting_that_cannot_work_fails_before_the_parent_run(tmp_path, setting, message):
-    """joblib and submitit refuse these only after the parent run exists, in a traceback."""
-    user = User(tmp_path)
-    done = user.run(f"python -m cg.run -m seed=0,1 hydra/launcher=parallel {setting} train.epochs=2", expect=None)
-    one_line_error(done, message)
-    assert not user.store.exists()
+def test_a_launcher_or_sweeper_setting_that_cannot_work_is_refused_first(setting, message):
+    """joblib and submitit refuse these only after the parent run exists, in a traceback; ``sweep`` checks them
+    before the jobs (whose refusal before the parent run the subprocess test above shows)."""
+    config = compose(["hydra/launcher=parallel", setting], with_hydra=True)
+    sweeper = _sweeper()
+    sweeper.config, sweeper.max_batch_size = config, config.hydra.sweeper.max_batch_size
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        sweeper.check_settings()
