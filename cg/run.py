@@ -17,7 +17,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from cg.config import CONF, validate
-from cg.config.schemas import makeable
+from cg.config.values import makeable
 from cg.errors import is_user_error, reported
 from cg.evaluate.figures import confusion_figure
 from cg.evaluate.results import Evaluation

@@ -8,46 +8,16 @@ keep those nodes as mappings; what a class needs from them is checked when it is
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 from omegaconf import MISSING
 
-from cg.errors import ConfigError
+from cg.config.values import Target, expect, has_target, makeable, one_of, positive
 from cg.evaluate.metrics import TIE_POLICIES
 from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
 from cg.train.precision import PRECISIONS
-
-Target = Dict[str, Any]  # a node with a ``_target_``: the class or function an option builds
-
-
-def expect(ok: bool, key: str, value: object, expected: str) -> None:
-    """Raise ``ConfigError("key=value: expected ...")`` unless ``ok``."""
-    if not ok:
-        raise ConfigError(f"{key}={value!r}: expected {expected}")
-
-
-def positive(key: str, value: float) -> None:
-    expect(math.isfinite(value) and value > 0, key, value, "a finite value > 0")
-
-
-def one_of(key: str, value: object, options: tuple) -> None:
-    expect(value in options, key, value, f"one of {', '.join('null' if o is None else str(o) for o in options)}")
-
-
-def makeable(key: str, value: str) -> None:
-    """``value`` is a folder, or one that can be made: its nearest existing ancestor is a folder we may write in."""
-    path = Path(value).absolute()
-    found = next(p for p in (path, *path.parents) if p.exists())
-    why = "a file" if not found.is_dir() else None if found == path or os.access(found, os.W_OK) else "not writable"
-    expect(why is None, key, value, f"a folder, or one that can be made ({found} is {why})")
-
-
-def has_target(key: str, node: Target) -> None:
-    expect(isinstance(node.get("_target_"), str), key, node, "a mapping with a _target_")
-
 
 @dataclass
 class PathsSchema:
