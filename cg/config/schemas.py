@@ -19,6 +19,7 @@ from cg.evaluate.metrics import TIE_POLICIES
 from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
 from cg.train.precision import PRECISIONS
 
+
 @dataclass
 class PathsSchema:
     data_dir: str = MISSING
