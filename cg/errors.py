@@ -13,6 +13,7 @@ from typing import NoReturn
 from hydra.errors import CompactHydraException, InstantiationException
 
 USAGE_ERROR = 2  # what argparse exits with for a bad command line; bad input in general exits the same
+INTERRUPTED = 130  # 128 + SIGINT: what a shell reports for a command stopped by Ctrl-C
 
 
 class CommandLine(argparse.ArgumentParser):
@@ -60,9 +61,13 @@ def is_user_error(error: BaseException) -> bool:
 
 @contextmanager
 def reported() -> Iterator[None]:
-    """Turn a user error raised inside into ``error: <one line>`` on stderr and exit code 2."""
+    """Turn a user error raised inside into ``error: <one line>`` on stderr and exit code 2, and Ctrl-C into
+    ``interrupted`` and the shell's code for it, 130 (what was running has ended its run KILLED)."""
     try:
         yield
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(INTERRUPTED) from None
     except Exception as error:
         if not is_user_error(error):
             raise

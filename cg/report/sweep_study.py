@@ -19,9 +19,11 @@ from optuna.trial import TrialState
 
 from cg.report.runs import latest_per
 from cg.sweep.spec import PRUNE_METRIC
+from cg.tracking.mlflow_run import STOPPED_TAG
 
 AXES = {"T": "params.loss.temperature", "K": "params.sampling.k"}
 PARENT = "tags.mlflow.parentRunId"
+STOPPED = f"tags.{STOPPED_TAG}"
 
 
 def study_spec(runs: pd.DataFrame) -> dict:
@@ -48,13 +50,15 @@ def swept(runs: pd.DataFrame, spec: dict) -> list[str]:
 
 
 def pruned_runs(runs: pd.DataFrame, study: str) -> pd.DataFrame:
-    """The newest KILLED run (a pruned trial) of each trial number of ``study`` that has no run in ``runs``
-    (its finished trials), read from the experiments of ``runs``; by trial number."""
+    """The newest run the pruner stopped (KILLED, not interrupted) of each trial number of ``study`` that has no
+    run in ``runs`` (its finished trials), read from the experiments of ``runs``; by trial number."""
     if runs.empty:
         return runs
     query = f"attributes.status = 'KILLED' and tags.`cg.role` = 'trial' and tags.`sweep.study` = '{study}'"
     found = mlflow.search_runs(experiment_ids=sorted(runs["experiment_id"].unique()), filter_string=query,
                                output_format="pandas")
+    if STOPPED in found:  # KILLED by Ctrl-C, not by the pruner
+        found = found[found[STOPPED] != "interrupted"]
     if found.empty or "params.sweep.trial" not in found:
         return found.iloc[0:0]
     found = latest_per(found.sort_values(["start_time", "run_id"]), ["sweep.trial"])

@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import atexit
 import os
+import signal
+import socket
 import sys
+import threading
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
@@ -11,9 +14,9 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
-from cg.tracking.liveness import process_tags
-from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit, run_tags
-from cg.tracking.store import open_store, shown
+from cg.tracking.liveness import PROCESS_TAG, process_tags
+from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, STOPPED_TAG, git_commit, run_tags
+from cg.tracking.store import client_for, open_store, shown
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
 JOB_TAG = "cg.job"  # a multirun job's number, on its run
@@ -54,7 +57,8 @@ class ParentRunCallback(Callback):
     """Opens a parent run when every job of a multirun has passed its config check (the project's sweeper,
     ``hydra/sweeper=grid``, calls ``on_jobs_checked`` before launching the first: a bad value refuses the
     command before any run exists) and ends it when the multirun ends: FINISHED, or FAILED (with a tag per
-    failed job) when a job failed; FAILED too when the multirun itself stops early.
+    failed job) when a job failed; FAILED too when the multirun itself stops early; KILLED when Ctrl-C stopped
+    it, with the jobs it stopped (all tagged ``cg.stopped=interrupted``).
 
     Jobs find the parent, and the commit it records, through environment variables, which also reach
     the worker processes of a parallel launcher (they are started after this hook runs): two git
@@ -63,6 +67,11 @@ class ParentRunCallback(Callback):
 
     def __init__(self) -> None:
         self.run_id: str | None = None
+        self.interrupted, self._sigint = False, None
+
+    def _on_interrupt(self, signum: int, frame) -> None:
+        self.interrupted = True  # then as Python's own handler: KeyboardInterrupt, reported in one line
+        signal.default_int_handler(signum, frame)
 
     def on_jobs_checked(self, config: DictConfig) -> None:
         """Open the parent run (with the provenance tags of a job's run) and tell the jobs where it is."""
@@ -73,6 +82,11 @@ class ParentRunCallback(Callback):
         os.environ[PARENT_RUN_ENV], os.environ[COMMIT_ENV] = self.run_id, tags["cg.commit"]
         # a job's exception stops the sweep before on_multirun_end; the parent must not stay RUNNING
         atexit.register(self._end, config, early=True)
+        # Python's own Ctrl-C handler only (not one that ignores it, as a shell does for a background job),
+        # and only in the main thread, where Python takes signals
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._sigint = signal.signal(signal.SIGINT, self._on_interrupt)
 
     def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs) -> None:
         if job_return.status == JobStatus.FAILED and os.environ.get(PARENT_RUN_ENV):  # a multirun's job hit
@@ -88,17 +102,33 @@ class ParentRunCallback(Callback):
         """End the parent; returns whether any job failed."""
         if self.run_id is None:
             return False
+        if self.interrupted:  # before open_store reaps them: the jobs Ctrl-C stopped did not die of a fault
+            self._stop_running_jobs(client_for(config.tracking.uri))
         client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)  # reaps dead jobs' runs
         failed = sorted({*failed_jobs(client, self.run_id), *self._failed_runs(client, experiment_id)})
         if failed:
             client.set_tag(self.run_id, "cg.failed_jobs", ",".join(map(str, failed)))
-        client.set_terminated(self.run_id, "FAILED" if failed or early else "FINISHED")
+        if self.interrupted:
+            client.set_tag(self.run_id, STOPPED_TAG, "interrupted")
+        client.set_terminated(self.run_id, "KILLED" if self.interrupted else "FAILED" if failed or early else "FINISHED")
         if not early:
             print(jobs_table(client, experiment_id, self.run_id))
         os.environ.pop(PARENT_RUN_ENV, None)
         os.environ.pop(COMMIT_ENV, None)
-        self.run_id = None
+        if self._sigint is not None:
+            signal.signal(signal.SIGINT, self._sigint)
+        self.run_id, self._sigint = None, None
         return bool(failed)
+
+    def _stop_running_jobs(self, client: MlflowClient) -> None:
+        """End KILLED (tagged interrupted) the parent's jobs still RUNNING on this machine: Ctrl-C reached
+        their processes too, and a worker killed by its pool before it could end its own run says nothing."""
+        experiment_id = client.get_run(self.run_id).info.experiment_id
+        query = f"tags.`mlflow.parentRunId` = '{self.run_id}' and attributes.status = 'RUNNING'"
+        for run in client.search_runs([experiment_id], query, max_results=5000):
+            if run.data.tags.get(PROCESS_TAG, "").split(" ")[0] == socket.gethostname():
+                client.set_tag(run.info.run_id, STOPPED_TAG, "interrupted")
+                client.set_terminated(run.info.run_id, "KILLED")
 
     def _failed_runs(self, client: MlflowClient, experiment_id: str) -> set[int]:
         """The jobs whose run ended FAILED: one that raised, or whose process died (a killed worker or

@@ -31,6 +31,7 @@ from cg.tracking.store import open_store, shown
 PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
 # set by the multirun callback too: the jobs of one multirun share its commit instead of asking git each
 COMMIT_ENV = "CG_COMMIT"
+STOPPED_TAG = "cg.stopped"  # "interrupted" on a run the user stopped, which a pruned trial's KILLED is not
 _BATCH = 100  # MLflow's limit of params per log_batch call
 
 MetricsListener = Callable[[dict[str, float], int], None]
@@ -158,7 +159,7 @@ def log_hydra_dir(tracker: Tracker, hydra_dir: Path) -> None:
 def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_dir: Path | None = None,
                 context: RunContext | None = None) -> Iterator[Tracker]:
     """Start a run for ``cfg``, log its params and config, yield a ``Tracker``, end it FINISHED, KILLED
-    (``RunStopped``) or FAILED.
+    (``RunStopped``, or interrupted: then tagged ``cg.stopped=interrupted``) or FAILED.
 
     ``choices`` maps each config group to its chosen option (logged as params under the group name).
     """
@@ -183,6 +184,10 @@ def tracked_run(cfg: DictConfig, choices: dict[str, str], command: str, hydra_di
         status = "FINISHED"
     except RunStopped:
         status = "KILLED"
+        raise
+    except KeyboardInterrupt:  # the user stopped it (Ctrl-C): KILLED as MLflow means it, told from a pruned trial
+        status = "KILLED"
+        tracker.client.set_tag(tracker.run_id, STOPPED_TAG, "interrupted")
         raise
     except BaseException:
         status = "FAILED"

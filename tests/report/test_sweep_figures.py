@@ -18,6 +18,7 @@ from cg.report.plots_sweep import contour_axes, contour_png, history_png
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.sweep_study import optuna_study, pruned_runs, study_spec, swept
 from cg.report.sweeps import trials_of
+from cg.tracking.mlflow_run import STOPPED_TAG
 from tests.conftest import new_store
 from tests.report.pages_store import cells, log_run, parent
 
@@ -31,9 +32,9 @@ FINISHED = {0: ("0.05", "8", 0.50), 1: ("0.2", "30", 0.62), 3: ("0.5", "12", 0.5
 PRUNED = {2: ("0.9", "60", {0: 0.10, 5: 0.20, 10: 0.25}), 4: ("0.02", "3", {0: 0.30, 5: 0.28})}
 
 
-def trial_run(client, exp, study, number, t, k, status, metrics=None, history=None, study_name="tk"):
+def trial_run(client, exp, study, number, t, k, status, metrics=None, history=None, study_name="tk", tags=()):
     tags = {"mlflow.parentRunId": study, "cg.role": "trial", "sweep.study": study_name, "sweep.trial": str(number),
-            "cg.command": "python -m cg.sweep", "cg.commit": "abc123"}
+            "cg.command": "python -m cg.sweep", "cg.commit": "abc123", **dict(tags)}
     run_id = client.create_run(exp, tags=tags).info.run_id
     for key, value in {"loss.temperature": t, "sampling.k": k, "sweep.study": study_name,
                        "sweep.trial": str(number), "seed": "0"}.items():
@@ -58,9 +59,11 @@ def store(empty_store, tmp_path_factory):
                                                                  "val_mAP": val})
     for number, (t, k, history) in PRUNED.items():
         trial_run(client, exp, study, number, t, k, "KILLED", history=history)
-    # another study's pruned trial, and a killed run of a trial that then finished: neither is pruned here
+    # another study's pruned trial, a killed run of a trial that then finished, and a trial the user stopped
+    # with Ctrl-C (KILLED too, Optuna's FAIL): none is pruned here
     trial_run(client, exp, study, 7, "0.3", "5", "KILLED", history={0: 0.9}, study_name="other")
     trial_run(client, exp, study, 1, "0.2", "30", "KILLED", history={0: 0.05})
+    trial_run(client, exp, study, 6, "0.4", "9", "KILLED", history={0: 0.3}, tags={STOPPED_TAG: "interrupted"})
     log_run(client, exp, {"method": "zero_shot", "seed": "0"}, {"test_mAP": 0.4})
     return root, uri
 
