@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import sys
 from pathlib import Path
 
 import hydra
@@ -17,11 +18,10 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from cg.config import CONF, validate
-from cg.config.values import makeable
+from cg.config.values import check_output_folders
 from cg.errors import is_user_error, reported
 from cg.evaluate.figures import confusion_figure
 from cg.evaluate.results import Evaluation
-from cg.outputs import OUTPUT_ENV
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import JOB_TAG, job_failed
 from cg.tracking.store import shown
@@ -92,8 +92,7 @@ def cli() -> None:
     """``python -m cg.run``: a bad config value or command line ends in one line and exit code 2."""
     os.environ["HYDRA_FULL_ERROR"] = "1"  # errors reach ``reported`` instead of Hydra's own printer
     with reported():
-        if os.environ.get(OUTPUT_ENV):  # Hydra makes its job folder there before any check of ours
-            makeable(OUTPUT_ENV, os.environ[OUTPUT_ENV])
+        check_output_folders(sys.argv[1:])
         main()
 
 

@@ -133,14 +133,20 @@ def test_from_a_fresh_interpreter(real_data, tmp_path, args, message):
     assert not user.store.exists()
 
 
-def test_an_output_folder_under_a_file_is_one_line_before_hydra_makes_the_job_folder(shell, tmp_path, monkeypatch):
+@pytest.mark.parametrize("key, args", [("CG_OUTPUT_DIR", ()), ("paths.output_dir", ()), ("hydra.run.dir", ()),
+                                       ("hydra.sweep.dir", ("-m", "seed=0"))])
+def test_an_output_folder_under_a_file_is_one_line_before_hydra_makes_the_job_folder(shell, tmp_path, monkeypatch,
+                                                                                    key, args):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    monkeypatch.setenv("CG_OUTPUT_DIR", str(blocker / "out"))
-    code, err, store_made = shell()
+    if key == "CG_OUTPUT_DIR":
+        monkeypatch.setenv(key, str(blocker / "out"))
+    else:
+        args = (*args, f"{key}={blocker / 'out'}")
+    code, err, store_made = shell(*args)
     assert code == 2 and not store_made
-    assert err == f"error: CG_OUTPUT_DIR='{blocker / 'out'}': expected a folder, or one that can be made ({blocker} is a file)\n"
-
+    assert err == f"error: {key}='{blocker / 'out'}': expected a folder, or one that can be made ({blocker} is a file)\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["a-file"]  # no job folder either
 
 
 def test_a_bad_job_of_a_multirun_fails_alone(real_data, tmp_path):

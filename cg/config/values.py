@@ -1,13 +1,20 @@
-"""The checks the config schemas run on their values: each raises ``ConfigError("key=value: expected ...")``."""
+"""The checks the config schemas run on their values, and the command line's output folders before Hydra makes
+them: each raises ``ConfigError("key=value: expected ...")``."""
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Dict
 
-from cg.errors import ConfigError
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
 
+from cg.errors import ConfigError
+from cg.outputs import OUTPUT_ENV
+
+FOLDER_KEYS = ("paths.output_dir", "hydra.run.dir", "hydra.sweep.dir")  # what Hydra makes before a task runs
 Target = Dict[str, Any]  # a node with a ``_target_``: the class or function an option builds
 
 
@@ -35,3 +42,21 @@ def makeable(key: str, value: str) -> None:
 
 def has_target(key: str, node: Target) -> None:
     expect(isinstance(node.get("_target_"), str), key, node, "a mapping with a _target_")
+
+
+def check_output_folders(arguments: Sequence[str]) -> None:
+    """A ``ConfigError`` naming the first output folder that cannot be made: ``$CG_OUTPUT_DIR`` when set, then
+    each override of :data:`FOLDER_KEYS` in ``arguments`` (a command line) that is a plain path. Hydra makes
+    its job folder before any check of ours, so a bad one ended in its traceback."""
+    if os.environ.get(OUTPUT_ENV):
+        makeable(OUTPUT_ENV, os.environ[OUTPUT_ENV])
+    for argument in arguments:
+        key = argument.partition("=")[0]
+        if key not in FOLDER_KEYS:
+            continue
+        try:
+            value = OverridesParser.create().parse_override(argument).value()  # unquoted as Hydra reads it
+        except HydraException:
+            continue  # Hydra says what is wrong with it
+        if isinstance(value, str) and "${" not in value:  # a sweep of several, or a path made of others: later
+            makeable(key, value)

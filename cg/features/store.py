@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ from safetensors import SafetensorError, safe_open
 from safetensors.torch import save as save_safetensors
 
 from cg.features.errors import FeatureError
+from cg.outputs import write_atomically
 
 FORMAT = "cg.features/1"
 SPLITS = ("train", "val", "test")
@@ -89,23 +89,13 @@ def write_store(path: str | os.PathLike, features: ImageFeatures) -> None:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it over ``path``; a folder that
-    cannot be written is a ``FeatureError`` naming it (``paths.cache_dir``, ``paths.features_dir`` or ``extract.store``)."""
+    """:func:`~cg.outputs.write_atomically`, a folder that cannot be written a ``FeatureError`` naming it
+    (``paths.cache_dir``, ``paths.features_dir`` or ``extract.store``)."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False)
+        write_atomically(path, data)
     except OSError as error:
         raise FeatureError(f"{path}: cannot write into {path.parent} ({error.strerror}); check paths.cache_dir "
                            "(CG_CACHE_DIR), paths.features_dir and extract.store") from None
-    try:
-        with handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(handle.name, path)
-    except BaseException:
-        Path(handle.name).unlink(missing_ok=True)
-        raise
 
 
 def store_stem(model: str, weights: str, image_size: int | None = None) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 import yaml
 
 from cg.errors import CommandLine, UserError, reported
-from cg.outputs import OUTPUT_ENV, output_root
+from cg.outputs import OUTPUT_ENV, output_root, write_atomically
 from cg.report import ablations, baselines, comparison, images, index, significance, sweeps, unseen
 from cg.report.defaults import paper_defaults
 from cg.report.page import Inputs, Page, render
@@ -41,15 +41,20 @@ def write(out: Path, pages: list[Page], given: Inputs) -> None:
         raise UserError(f"--out {out}: {', '.join(foreign)} already exist and were not written by cg.report; "
                         "expected a new folder or one that cg.report wrote")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        # claimed first, so that a run stopped halfway (Ctrl-C, a full disk) leaves no file the next one refuses
+        _write_manifest(out, written_before | set(files))
         for stale in sorted(written_before - set(files)):
             (out / stale).unlink(missing_ok=True)
         for name, data in sorted(files.items()):
-            (out / name).write_bytes(data)
+            write_atomically(out / name, data)  # a page is the old one or the new one, never cut short
             print(f"wrote {out / name}")
-        (out / MANIFEST).write_text("".join(f"{name}\n" for name in sorted(files)))
+        _write_manifest(out, set(files))
     except OSError as error:
         raise UserError(f"--out {out}: cannot write there ({error.strerror}: {error.filename})") from None
+
+
+def _write_manifest(out: Path, names: set[str]) -> None:
+    write_atomically(out / MANIFEST, "".join(f"{name}\n" for name in sorted(names)).encode())
 
 
 def _manifest(out: Path) -> set[str]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 import pytest
 from mlflow.tracking import MlflowClient
 
-from cg.report.__main__ import MANIFEST, main
+from cg.report import __main__ as report
+from cg.report.__main__ import BUILDERS, MANIFEST, inputs, main, write
 from tests.cli import User, one_line_error
 from tests.report.test_report import log_run
 
@@ -62,3 +63,30 @@ def test_the_command_refuses_a_store_that_does_not_exist(tmp_path):
     done = user.run(f"python -m cg.report --tracking-uri sqlite:///{tmp_path / 'mlfow.db'}", expect=None)
     one_line_error(done, f"tracking URI sqlite:///{tmp_path / 'mlfow.db'}: no such store")
     assert not (tmp_path / "mlfow.db").exists() and not user.outputs.exists()
+
+
+def test_a_run_stopped_halfway_leaves_whole_files_and_a_folder_the_next_run_writes(store, tmp_path, monkeypatch):
+    """Ctrl-C (or a full disk) while a report writes: every file is the old one or the new one, and the next
+    run rewrites the folder, the files the stopped run added included, instead of calling them another's."""
+    out, given = tmp_path / "reports", inputs(store, "clipgraphs")
+    pages = [build(given) for build in BUILDERS]
+    write(out, pages, given)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    pages[0].figures["a_new.png"] = b"a figure the first run did not write"  # sorts early: written before the stop
+    written, real = [], report.write_atomically
+
+    def stopped_after_the_new_figure(path, data):
+        if written and written[-1] == "a_new.png":
+            raise KeyboardInterrupt
+        written.append(path.name)
+        real(path, data)
+
+    monkeypatch.setattr(report, "write_atomically", stopped_after_the_new_figure)
+    with pytest.raises(KeyboardInterrupt):
+        write(out, pages, given)
+    assert (out / "a_new.png").exists() and "ablations.md" not in written[written.index("a_new.png"):]
+    assert all((out / name).read_bytes() == data for name, data in before.items() if name != MANIFEST)
+    monkeypatch.setattr(report, "write_atomically", real)
+    write(out, pages, given)  # not refused: the stopped run had claimed the new figure
+    assert (out / "a_new.png").read_bytes() == b"a figure the first run did not write"
+    assert set((out / MANIFEST).read_text().split()) == {p.name for p in out.iterdir()} - {MANIFEST}

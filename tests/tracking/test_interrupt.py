@@ -28,12 +28,17 @@ def interrupted(user: User, args: list[str], training: int) -> subprocess.Comple
     command = subprocess.Popen([sys.executable, "-m", "cg.run", *args], cwd=ROOT, env=user.env(), text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.time() + 300
-    while _training(user) < training and time.time() < deadline:
-        assert command.poll() is None, command.stderr.read()[-3000:]
-        time.sleep(0.3)
-    os.killpg(command.pid, signal.SIGINT)
-    stdout, stderr = command.communicate(timeout=120)
+    try:
+        deadline = time.time() + 300
+        while _training(user) < training and time.time() < deadline:
+            assert command.poll() is None, command.stderr.read()[-3000:]
+            time.sleep(0.3)
+        os.killpg(command.pid, signal.SIGINT)
+        stdout, stderr = command.communicate(timeout=120)
+    finally:  # a test that failed before its Ctrl-C leaves no command training forever
+        if command.poll() is None:
+            os.killpg(command.pid, signal.SIGKILL)
+            command.wait()
     return subprocess.CompletedProcess(command.args, command.returncode, stdout, stderr)
 
 
