@@ -35,13 +35,15 @@ def test_a_perturbed_run_is_found_and_the_others_reproduce(real_data, tmp_path):
 
 
 def test_a_command_naming_a_foreign_target_is_refused(real_data, tmp_path):
+    """A run whose recorded command was edited in the store (anyone who can write the store can)."""
     user = User(tmp_path)
-    user.run("python -m cg.run method=baseline encoder=vit")
-    (run,) = user.runs()
-    MlflowClient(user.uri).set_tag(run["run_uuid"], "cg.command",
-                                   "python -m cg.run method=baseline encoder.source._target_=os.system")
-    done = user.run(f"python -m cg.rerun --run {run['run_uuid']}", expect=None)
-    one_line_error(done, f"run {run['run_uuid']}: refused _target_='os.system'")
+    client, experiment = open_store(user.uri, "clipgraphs")
+    command = "python -m cg.run method=baseline encoder.source._target_=os.system"
+    run_id = client.create_run(experiment, tags={"cg.command": command, "cg.role": "job"}).info.run_id
+    client.set_terminated(run_id, "FINISHED")
+    done = user.run(f"python -m cg.rerun --run {run_id}", expect=None)
+    one_line_error(done, f"run {run_id}: refused _target_='os.system'")
+    assert len(user.runs()) == 1 and not (tmp_path / "outputs" / "rerun").exists()  # nothing ran
 
 
 def test_a_run_id_the_store_does_not_hold_is_one_line(tmp_path):

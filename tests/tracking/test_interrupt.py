@@ -55,24 +55,12 @@ def _training(user: User) -> int:
         return 0
 
 
-def test_ctrl_c_ends_a_run_killed_with_its_metrics_and_says_so_in_one_line(real_data, tmp_path):
-    user = User(tmp_path)
-    done = interrupted(user, FOREVER, training=1)
-    assert done.returncode == INTERRUPTED, done.stderr[-3000:]
-    assert [line for line in done.stderr.splitlines() if line.strip()] == ["interrupted"]
-    (run,) = user.runs()
-    assert run["status"] == "KILLED" and user.tags(run["run_uuid"])[STOPPED_TAG] == "interrupted"
-    with sqlite3.connect(user.store) as connection:
-        steps = connection.execute("select count(*) from metrics where run_uuid = ? and key = 'val_mAP'",
-                                   (run["run_uuid"],)).fetchone()[0]
-    assert steps >= 2  # epoch 0's and at least one more: what was logged before Ctrl-C stays
-
-
 def test_ctrl_c_on_a_parallel_multirun_ends_the_parent_and_every_job_killed(real_data, tmp_path):
     user = User(tmp_path)
     done = interrupted(user, ["-m", "seed=0,1", "hydra/launcher=parallel", *FOREVER], training=2)
     assert done.returncode == INTERRUPTED, done.stderr[-3000:]
-    assert "interrupted" in done.stderr.splitlines() and "Traceback" not in done.stderr, done.stderr[-3000:]
+    # one line of ours; Python's resource tracker may add its warning on the semaphores of the pool it killed
+    assert done.stderr.splitlines()[0] == "interrupted" and "Traceback" not in done.stderr, done.stderr[-3000:]
     runs = user.runs()
     assert len(runs) == 3 and {r["status"] for r in runs} == {"KILLED"}  # the parent and both jobs, none FAILED
     assert all(user.tags(r["run_uuid"])[STOPPED_TAG] == "interrupted" for r in runs)

@@ -8,6 +8,7 @@ from mlflow.tracking import MlflowClient
 
 from cg.run import run
 from cg.tracking import tracked_run
+from cg.tracking.mlflow_run import STOPPED_TAG
 from cg.tracking.store import open_store
 from tests import reference
 from tests.conftest import compose_config
@@ -37,13 +38,18 @@ def test_baseline_run_logs_params_metrics_artifacts(real_data, data_mirror, trac
     assert obj == "action_figure" and [r.strip("[]") for r in rooms.split(", ")] == [reference.rooms(data_mirror)[i] for i in order]
 
 
-def test_a_failing_job_marks_its_run_failed(tracking_uri, tmp_path):
+@pytest.mark.parametrize("stop, status, tag", [(RuntimeError("boom"), "FAILED", None),
+                                               (KeyboardInterrupt(), "KILLED", "interrupted")])
+def test_a_run_ends_failed_on_a_fault_and_killed_on_ctrl_c_with_what_it_logged(tracking_uri, tmp_path, stop, status, tag):
+    """Ctrl-C is the user's stop, not a fault (a fault stays FAILED); the metrics batched so far are written."""
     cfg = compose_config(["method=baseline"], tmp_path)
-    with pytest.raises(RuntimeError, match="boom"):
-        with tracked_run(cfg, {"method": "baseline"}, "python -m cg.run"):
-            raise RuntimeError("boom")
-    (found,) = mlflow.search_runs(experiment_names=["clipgraphs"], output_format="list")
-    assert found.info.status == "FAILED"
+    with pytest.raises(type(stop)):
+        with tracked_run(cfg, {"method": "baseline"}, "python -m cg.run") as tracker:
+            tracker.log_metrics({"val_mAP": 0.5}, 0)
+            raise stop
+    found = MlflowClient(tracking_uri).get_run(tracker.run_id)
+    assert found.info.status == status and found.data.tags.get(STOPPED_TAG) == tag
+    assert found.data.metrics["val_mAP"] == 0.5
 
 
 def test_a_store_opened_for_runs_is_sqlite_wal_and_keeps_its_experiment(tracking_uri, tmp_path):
