@@ -94,8 +94,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         write_atomically(path, data)
     except OSError as error:
-        raise FeatureError(f"{path}: cannot write into {path.parent} ({error.strerror}); check paths.cache_dir "
-                           "(CG_CACHE_DIR), paths.features_dir and extract.store") from None
+        raise FeatureError(f"{path}: cannot write into {path.parent} ({error.strerror or error}); check "
+                           "paths.cache_dir (CG_CACHE_DIR), paths.features_dir and extract.store") from None
 
 
 def store_stem(model: str, weights: str, image_size: int | None = None) -> str:

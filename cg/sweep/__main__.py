@@ -49,10 +49,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --n-trials {args.n_trials}: expected >= 0", file=sys.stderr)
         return 2
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # one progress line per trial is printed instead
-    logging.getLogger("optuna.study._optimize").addFilter(QuietAfterCtrlC())
     options = SweepOptions(args.n_trials, args.storage, args.study_name, tuple(args.overrides), args.dir, args.export)
-    with reported():
-        result = run_study(load_spec(args.spec), options)
+    optuna_log, quiet = logging.getLogger("optuna.study._optimize"), QuietAfterCtrlC()
+    optuna_log.addFilter(quiet)
+    try:
+        with reported():
+            result = run_study(load_spec(args.spec), options)
+    finally:
+        optuna_log.removeFilter(quiet)
     if result.best is None:
         print(f"no finished trial in study {result.study.study_name} yet")
         return 0

@@ -110,7 +110,8 @@ class ParentRunCallback(Callback):
             client.set_tag(self.run_id, "cg.failed_jobs", ",".join(map(str, failed)))
         if self.interrupted:
             client.set_tag(self.run_id, STOPPED_TAG, "interrupted")
-        client.set_terminated(self.run_id, "KILLED" if self.interrupted else "FAILED" if failed or early else "FINISHED")
+        status = "KILLED" if self.interrupted else "FAILED" if failed or early else "FINISHED"
+        client.set_terminated(self.run_id, status)
         if not early:
             print(jobs_table(client, experiment_id, self.run_id))
         os.environ.pop(PARENT_RUN_ENV, None)

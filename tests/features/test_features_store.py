@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import dataclasses
+import errno
 import hashlib
+import os
 import re
 
 import pytest
@@ -94,10 +96,10 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatc
     before = path.read_bytes()
 
     def fail(*_args):
-        raise OSError("disk full")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr("os.fsync", fail)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(FeatureError, match=f"{path}: cannot write into {tmp_path} \\(No space left on device\\)"):
         atomic_write_bytes(path, b"new")
     assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["s.safetensors"]
 

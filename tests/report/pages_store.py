@@ -106,15 +106,15 @@ def fill(client, exp):
                 tags={"mlflow.parentRunId": study, "cg.role": "trial", "sweep.study": "tk", "sweep.trial": trial})
 
 
-def build(empty_store, root):
-    """The store filled, and the pages written twice from it (into ``root/a`` and ``root/b``)."""
+def build(empty_store, root, copies: int = 2) -> list:
+    """The store filled, and the pages written ``copies`` times from it (into ``root/a``, ``root/b``, ...)."""
     uri = new_store(empty_store, root / "mlflow.db")
     client = MlflowClient(uri)
     fill(client, client.create_experiment("clipgraphs", artifact_location=(root / "artifacts").as_uri()))
-    first, second = root / "a", root / "b"
-    for out in (first, second):
+    folders = [root / name for name in "ab"[:copies]]
+    for out in folders:
         main(["--out", str(out), "--tracking-uri", uri])
-    return first, second
+    return folders
 
 
 def cells(page, starts):

@@ -34,8 +34,8 @@ def significance_row(page, a, b):
     raise AssertionError(f"no row {a} vs {b}")
 
 
-def test_significance_against_scipy(reports):
-    page = (reports[0] / "significance.md").read_text()
+def test_significance_against_scipy(report):
+    page = (report / "significance.md").read_text()
     table1 = {enc: pd.Series(ap, index=OBJECTS) for enc, ap in AP.items()}
     h1 = significance_row(page, "CLIP text, best of Table I: RN50", "RoBERTa")
     want = expected(table1["rn50"], table1["roberta"])

@@ -1,12 +1,13 @@
 """Ctrl-C as a terminal sends it (SIGINT to the command's whole process group, workers included): the command
 says ``interrupted`` in one line and exits 130, and every run it stopped ends KILLED, tagged as interrupted
-(not FAILED as a fault, not "process died"), with what it had logged."""
+(not FAILED as a fault, not "process died"). A single run's own ending is tested in ``test_mlflow_run.py``."""
 from __future__ import annotations
 
 import logging
 import math
 import os
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
@@ -17,8 +18,12 @@ import pytest
 
 from cg.errors import INTERRUPTED
 from cg.sweep.__main__ import QuietAfterCtrlC
+from cg.tracking.callbacks import ParentRunCallback
+from cg.tracking.liveness import PROCESS_TAG
 from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.store import open_store
 from tests.cli import ROOT, User
+from tests.conftest import compose_config
 
 FOREVER = ["train.epochs=10000000", "train.patience=10000000", "train.progress=false"]  # stopped long before
 
@@ -55,14 +60,13 @@ def _training(user: User) -> int:
         return 0
 
 
-def test_ctrl_c_on_a_parallel_multirun_ends_the_parent_and_every_job_killed(real_data, tmp_path):
+def test_ctrl_c_on_a_multirun_ends_the_parent_and_its_job_killed_in_one_line(real_data, tmp_path):
     user = User(tmp_path)
-    done = interrupted(user, ["-m", "seed=0,1", "hydra/launcher=parallel", *FOREVER], training=2)
+    done = interrupted(user, ["-m", "seed=0,1", *FOREVER], training=1)
     assert done.returncode == INTERRUPTED, done.stderr[-3000:]
-    # one line of ours; Python's resource tracker may add its warning on the semaphores of the pool it killed
-    assert done.stderr.splitlines()[0] == "interrupted" and "Traceback" not in done.stderr, done.stderr[-3000:]
+    assert [line for line in done.stderr.splitlines() if line.strip()] == ["interrupted"]
     runs = user.runs()
-    assert len(runs) == 3 and {r["status"] for r in runs} == {"KILLED"}  # the parent and both jobs, none FAILED
+    assert len(runs) == 2 and {r["status"] for r in runs} == {"KILLED"}  # the parent and the job it stopped
     assert all(user.tags(r["run_uuid"])[STOPPED_TAG] == "interrupted" for r in runs)
     (parent,) = [r for r in runs if user.tags(r["run_uuid"])["cg.role"] == "parent"]
     assert {user.tags(r["run_uuid"]).get("mlflow.parentRunId") for r in runs if r != parent} == {parent["run_uuid"]}
@@ -96,3 +100,24 @@ def test_optuna_says_nothing_of_a_trial_ctrl_c_stopped_once_the_sweep_filters_it
     assert [t.state.name for t in study.trials] == ["FAIL", "FAIL"]
     assert len([m for m in kept.messages if "Trial 0 failed" in m]) == 2
     assert len([m for m in kept.messages if "Trial 1 failed" in m]) == (0 if quiet else 2)
+
+
+def test_jobs_whose_workers_died_with_the_ctrl_c_end_killed_not_reaped_as_dead(tracking_uri, tmp_path):
+    """A parallel launcher's pool kills its workers when Ctrl-C reaches it, often before they end their own
+    runs: the interrupted parent ends those KILLED, before the store's reaping would call them dead; a job
+    that had finished, or that runs on another machine, keeps its status."""
+    config = compose_config([], tmp_path)
+    callback = ParentRunCallback()
+    callback.on_jobs_checked(config)
+    client, experiment = open_store(tracking_uri, "clipgraphs")
+    host = socket.gethostname()
+    dead_here, elsewhere, finished = (
+        client.create_run(experiment, tags={"mlflow.parentRunId": callback.run_id, PROCESS_TAG: process}).info.run_id
+        for process in (f"{host} boot 999999999 1", "another-host boot 1 1", f"{host} boot 999999999 1"))
+    client.set_terminated(finished, "FINISHED")
+    parent = callback.run_id
+    callback.interrupted = True  # what its Ctrl-C handler records
+    callback._end(config, early=True)  # as the command's exit does after the KeyboardInterrupt
+    status = lambda run: (client.get_run(run).info.status, client.get_run(run).data.tags.get(STOPPED_TAG))
+    assert status(parent) == status(dead_here) == ("KILLED", "interrupted")
+    assert status(elsewhere) == ("RUNNING", None) and status(finished) == ("FINISHED", None)
