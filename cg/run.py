@@ -20,7 +20,6 @@ from omegaconf import DictConfig
 from cg.config import CONF, validate
 from cg.config.values import check_output_folders
 from cg.errors import is_user_error, reported
-from cg.evaluate.figures import confusion_figure
 from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import JOB_TAG, job_failed
@@ -39,6 +38,8 @@ def log_evaluation(tracker: Tracker, evaluation: Evaluation, figures: bool = Tru
     tracker.log_table(confusion, f"{prefix}_confusion.csv", index=True)
     tracker.client.log_table(tracker.run_id, confusion.reset_index(), f"{prefix}_confusion.json")
     if figures:
+        from cg.evaluate.figures import confusion_figure  # matplotlib (~0.5 s): only for a run that draws
+
         tracker.log_figure(confusion_figure(confusion, f"{prefix}: true room vs top-1 room"), f"{prefix}_confusion.png")
     if evaluation.notes:
         tracker.log_text("\n".join(evaluation.notes) + "\n", f"{prefix}_notes.txt")
