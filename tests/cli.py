@@ -78,6 +78,17 @@ class User:
             connection.row_factory = sqlite3.Row
             return [dict(row) for row in connection.execute(f"select * from runs where {sql}")]
 
+    def training(self) -> int:
+        """How many runs are RUNNING and past their first evaluation after epoch 0 (0 while MLflow is still
+        making the store's tables)."""
+        try:
+            with sqlite3.connect(self.store) as connection:
+                return connection.execute("select count(distinct r.run_uuid) from runs r join metrics m on "
+                                          "m.run_uuid = r.run_uuid where r.status = 'RUNNING' and "
+                                          "m.key = 'val_mAP' and m.step > 0").fetchone()[0]
+        except sqlite3.OperationalError:
+            return 0
+
     def params(self, run_uuid: str) -> dict[str, str]:
         with sqlite3.connect(self.store) as connection:
             return dict(connection.execute("select key, value from params where run_uuid = ?", (run_uuid,)))

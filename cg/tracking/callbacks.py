@@ -4,7 +4,6 @@ from __future__ import annotations
 import atexit
 import os
 import signal
-import socket
 import sys
 import threading
 
@@ -14,7 +13,7 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
-from cg.tracking.liveness import PROCESS_TAG, process_tags
+from cg.tracking.liveness import PROCESS_TAG, on_this_host, process_tags
 from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, STOPPED_TAG, git_commit, run_tags
 from cg.tracking.store import client_for, open_store, shown
 
@@ -67,6 +66,7 @@ class ParentRunCallback(Callback):
 
     def __init__(self) -> None:
         self.run_id: str | None = None
+        self.experiment_id: str | None = None
         self.interrupted, self._sigint = False, None
 
     def _on_interrupt(self, signum: int, frame) -> None:
@@ -75,10 +75,11 @@ class ParentRunCallback(Callback):
 
     def on_jobs_checked(self, config: DictConfig) -> None:
         """Open the parent run (with the provenance tags of a job's run) and tell the jobs where it is."""
-        client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
+        client, self.experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
         arguments = " ".join(sys.argv[1:])
         tags = {**run_tags("parent", f"python -m cg.run {arguments}", git_commit()), **process_tags()}
-        self.run_id = client.create_run(experiment_id, tags=tags, run_name=shown(f"multirun {arguments}")).info.run_id
+        name = shown(f"multirun {arguments}")
+        self.run_id = client.create_run(self.experiment_id, tags=tags, run_name=name).info.run_id
         os.environ[PARENT_RUN_ENV], os.environ[COMMIT_ENV] = self.run_id, tags["cg.commit"]
         # a job's exception stops the sweep before on_multirun_end; the parent must not stay RUNNING
         atexit.register(self._end, config, early=True)
@@ -124,10 +125,9 @@ class ParentRunCallback(Callback):
     def _stop_running_jobs(self, client: MlflowClient) -> None:
         """End KILLED (tagged interrupted) the parent's jobs still RUNNING on this machine: Ctrl-C reached
         their processes too, and a worker killed by its pool before it could end its own run says nothing."""
-        experiment_id = client.get_run(self.run_id).info.experiment_id
         query = f"tags.`mlflow.parentRunId` = '{self.run_id}' and attributes.status = 'RUNNING'"
-        for run in client.search_runs([experiment_id], query, max_results=5000):
-            if run.data.tags.get(PROCESS_TAG, "").split(" ")[0] == socket.gethostname():
+        for run in client.search_runs([self.experiment_id], query, max_results=5000):
+            if on_this_host(run.data.tags.get(PROCESS_TAG, "")):
                 client.set_tag(run.info.run_id, STOPPED_TAG, "interrupted")
                 client.set_terminated(run.info.run_id, "KILLED")
 

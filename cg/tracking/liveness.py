@@ -53,13 +53,18 @@ def process_tags() -> dict[str, str]:
     return {PROCESS_TAG: " ".join([socket.gethostname(), _boot_id(), str(pid), _start_time(pid) or "unknown"])}
 
 
+def on_this_host(process: str) -> bool:
+    """Whether the process a ``cg.process`` tag names ran on this machine (where its liveness can be seen)."""
+    return process.split(" ")[0] == socket.gethostname()
+
+
 def died(process: str) -> bool:
     """Whether the process a ``cg.process`` tag names is certainly gone (False when it cannot be told)."""
     try:
-        host, boot, pid, start = process.split(" ")
+        _, boot, pid, start = process.split(" ")
     except ValueError:
         return False
-    if host != socket.gethostname():
+    if not on_this_host(process):
         return False
     if boot != _boot_id() and "unknown" not in (boot, _boot_id()):
         return True  # the machine rebooted since

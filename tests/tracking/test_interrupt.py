@@ -8,7 +8,6 @@ import math
 import os
 import signal
 import socket
-import sqlite3
 import subprocess
 import sys
 import time
@@ -35,7 +34,7 @@ def interrupted(user: User, args: list[str], training: int) -> subprocess.Comple
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 300
-        while _training(user) < training and time.time() < deadline:
+        while user.training() < training and time.time() < deadline:
             assert command.poll() is None, command.stderr.read()[-3000:]
             time.sleep(0.3)
         os.killpg(command.pid, signal.SIGINT)
@@ -45,19 +44,6 @@ def interrupted(user: User, args: list[str], training: int) -> subprocess.Comple
             os.killpg(command.pid, signal.SIGKILL)
             command.wait()
     return subprocess.CompletedProcess(command.args, command.returncode, stdout, stderr)
-
-
-def _training(user: User) -> int:
-    """How many runs are RUNNING and past their first evaluation after epoch 0."""
-    if not user.store.exists():
-        return 0
-    try:
-        with sqlite3.connect(user.store) as connection:
-            return connection.execute("select count(distinct r.run_uuid) from runs r join metrics m on m.run_uuid "
-                                      "= r.run_uuid where r.status = 'RUNNING' and m.key = 'val_mAP' and m.step > 0"
-                                      ).fetchone()[0]
-    except sqlite3.OperationalError:  # MLflow is still making its tables
-        return 0
 
 
 def test_ctrl_c_on_a_multirun_ends_the_parent_and_its_job_killed_in_one_line(real_data, tmp_path):

@@ -5,7 +5,6 @@ import os
 import re
 import signal
 import socket
-import sqlite3
 import subprocess
 import sys
 import time
@@ -39,7 +38,7 @@ def test_a_killed_run_is_failed_by_the_next_command_and_counted_by_the_report(re
     training = subprocess.Popen([sys.executable, "-m", "cg.run", *forever],
                                 cwd=ROOT, env=user.env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
-    while not _running_with_val(user) and time.time() < deadline:
+    while not user.training() and time.time() < deadline:
         assert training.poll() is None, "the run ended before it could be killed"
         time.sleep(0.5)
     training.send_signal(signal.SIGKILL)
@@ -53,17 +52,6 @@ def test_a_killed_run_is_failed_by_the_next_command_and_counted_by_the_report(re
     assert user.tags(run["run_uuid"])[FAILURE_TAG].startswith(f"process {training.pid} died; found at ")
     page = (tmp_path / "reports" / "unseen.md").read_text()
     assert "Left out: 1 runs of the store that did not finish (1 process died)." in page
-
-
-def _running_with_val(user: User) -> bool:
-    """The run exists and trains (its first evaluation after epoch 0 is written)."""
-    running = user.runs("status = 'RUNNING'")
-    if not running:
-        return False
-    with sqlite3.connect(user.store) as connection:
-        steps = connection.execute("select max(step) from metrics where run_uuid = ? and key = 'val_mAP'",
-                                   (running[0]["run_uuid"],)).fetchone()[0]
-    return bool(steps)
 
 
 @pytest.fixture
