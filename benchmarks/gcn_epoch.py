@@ -50,6 +50,7 @@ from torch_geometric.nn import GCNConv
 
 from cg.graph.build import KnowledgeGraph, build_graph, clique_order, to_data
 from cg.graph.edges import EdgeTable
+from cg.model.gemm import bf16_gemm_native
 from cg.model.encoders import GCNEncoder
 from cg.sweep.compose import compose_full, task_config
 from cg.train.loop import adam, loss_function, sampler_for, train_step
@@ -203,6 +204,7 @@ def run_scale(args: argparse.Namespace, scale: int) -> dict[str, object]:
             "csr_s": seconds("csr"), "dense_s": seconds("dense"), "timings": timings, "max_diff_vs_pyg": diffs,
             "bf16_rel_diff": bf16_rel, "harness_peak_rss_mb": harness_rss, "peak_rss_mb": peak_rss_mb(),
             "torch_threads": torch.get_num_threads(), "load_average": os.getloadavg(),
+            "cpu_capability": torch.backends.cpu.get_cpu_capability(), "bf16_native": bf16_gemm_native(),
             "gemm_gflops": {d: gemm_gflops(graph.data.num_nodes, args.dim, d) for d in ("fp32", "bf16")}}
 
 
@@ -246,7 +248,8 @@ def print_scale(record: dict) -> None:
     t, diffs = record["timings"], record["max_diff_vs_pyg"]
     print(f"scale {record['scale']}: {record['nodes']:,} nodes, {record['edges']:,} edges; torch threads "
           f"{record['torch_threads']}; load average {' '.join(f'{x:.2f}' for x in record['load_average'])}; "
-          f"conv1-shaped torch.mm: fp32 {record['gemm_gflops']['fp32']:.0f}, bf16 {record['gemm_gflops']['bf16']:.0f} GFLOP/s")
+          f"conv1-shaped torch.mm: fp32 {record['gemm_gflops']['fp32']:.0f}, bf16 {record['gemm_gflops']['bf16']:.0f} GFLOP/s "
+          f"({bf16_hardware(record)})")
     print(f"{'variant':<8} {'s/epoch':>8} {'median':>8} {'min':>8} {'/fp32':>7} {'|out-pyg|':>9}")
     for name, v in t.items():
         diff = f"{diffs[name]:.1e}" if name in diffs else "-"
@@ -257,6 +260,12 @@ def print_scale(record: dict) -> None:
     print(f"{'(not run, over --memory-gb: ' + ', '.join(skipped) + ') ' if skipped else ''}"
           f"bf16 output vs fp32: {record['bf16_rel_diff']:.1e} of its largest value; peak RSS: harness "
           f"{rss(record['harness_peak_rss_mb'])}, whole scale {rss(record['peak_rss_mb'])}")
+
+
+def bf16_hardware(record: dict) -> str:
+    if record["bf16_native"]:
+        return f"bf16 on the CPU's bfloat16 instructions, {record['cpu_capability']}"
+    return f"bf16 emulated: this CPU has {record['cpu_capability']} and no bfloat16 instructions"
 
 
 def print_goals(records: list[dict]) -> None:

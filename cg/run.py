@@ -24,6 +24,7 @@ from cg.evaluate.results import Evaluation
 from cg.tracking import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import JOB_TAG, job_failed
 from cg.tracking.store import shown
+from cg.train.precision import precision_note
 
 log = logging.getLogger("cg.run")  # not __main__ under python -m
 
@@ -49,6 +50,8 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (reported, never selected on:
     ``cg.sweep`` optimises ``best_val_mAP``, seen through ``context.on_metrics``)."""
     validate(cfg)
+    if note := precision_note(cfg.train.precision):
+        log.warning(note)
     job = instantiate(cfg.method.prepare)(cfg)  # reads the data and builds the model: a bad value fails here
     hydra_cfg = HydraConfig.get()
     choices = {k: v for k, v in hydra_cfg.runtime.choices.items() if not k.startswith("hydra") and v is not None}

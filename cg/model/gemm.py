@@ -12,17 +12,29 @@ compute in float32: results agree with ``F.linear`` to float32 rounding, not bit
 from __future__ import annotations
 
 from contextlib import AbstractContextManager, nullcontext
+from functools import cache
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor
 
 
+@cache
+def bf16_gemm_native() -> bool:
+    """Whether this CPU multiplies bfloat16 matrices in hardware, as oneDNN sees it. Without it, torch
+    still multiplies bfloat16 under autocast, emulated and several times slower than float32."""
+    check = getattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", None)
+    return bool(torch.backends.mkldnn.is_available() and check is not None and check())
+
+
 def onednn_available(x: Tensor, dtype: torch.dtype | None = None) -> bool:
-    """Whether oneDNN can run ``x``'s product in ``dtype`` (default ``x``'s): on CPU, in float32 or
-    bfloat16, with a torch built with it."""
-    return (x.device.type == "cpu" and (dtype or x.dtype) in (torch.float32, torch.bfloat16)
-            and torch.backends.mkldnn.is_available() and hasattr(torch.ops.mkldnn, "_linear_pointwise"))
+    """Whether oneDNN can run ``x``'s product in ``dtype`` (default ``x``'s): on CPU, with a torch built
+    with it, in float32, or in bfloat16 where the CPU has it (:func:`bf16_gemm_native`: elsewhere oneDNN has
+    no bfloat16 kernel and refuses the product)."""
+    dtype = dtype or x.dtype
+    return (x.device.type == "cpu" and torch.backends.mkldnn.is_available()
+            and hasattr(torch.ops.mkldnn, "_linear_pointwise")
+            and (dtype == torch.float32 or dtype == torch.bfloat16 and bf16_gemm_native()))
 
 
 def compute_dtype(x: Tensor) -> torch.dtype:
@@ -76,8 +88,8 @@ def linear(x: Tensor, weight: Tensor, bias: Tensor | None = None, x_t: Tensor | 
     """``F.linear``: ``x (N, in)``, ``weight (out, in)``, ``bias (out,)`` -> ``(N, out)``; with
     ``negative_slope > 0``, ``F.leaky_relu`` of it, computed in the GEMM's epilogue (no second pass).
 
-    On oneDNN for 2-d CPU input computed in float32 or bfloat16 (:func:`compute_dtype`; the operands
-    are cast to it), on ``F.linear`` otherwise. ``x_t``: ``x.T`` contiguous, for a constant ``x`` used
+    On oneDNN for 2-d CPU input computed in a dtype it has here (:func:`onednn_available` of
+    :func:`compute_dtype`; the operands are cast to it), on ``F.linear`` otherwise. ``x_t``: ``x.T`` contiguous, for a constant ``x`` used
     every step (the caller keeps it, in the compute dtype); with it the weight gradient runs on oneDNN too.
     """
     if negative_slope is not None and not negative_slope > 0:

@@ -5,7 +5,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from cg.model.gemm import linear, onednn_available
+import cg.model.gemm
+from cg.model.gemm import bf16_gemm_native, linear, onednn_available
 
 
 def _inputs(bias: bool, x_grad: bool, dtype=torch.float32):
@@ -47,6 +48,26 @@ def test_matches_f_linear(bias: bool, x_grad: bool, keep_transpose: bool, negati
         assert (mine is None) == (theirs is None)
         if mine is not None:
             assert mine.shape == theirs.shape and torch.allclose(mine, theirs, atol=1e-5)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_bf16_under_autocast_runs_on_either_path_and_matches_f_linear(native: bool, monkeypatch) -> None:
+    """oneDNN's bfloat16 kernels exist only on CPUs with bfloat16 instructions (it refuses the product on an
+    AVX2 CPU): elsewhere the product goes to F.linear, which torch emulates. Both paths on every CPU that has
+    the first; the second on all, by saying the CPU has none."""
+    if native and not bf16_gemm_native():
+        pytest.skip(f"this CPU ({torch.backends.cpu.get_cpu_capability()}) has no bfloat16 instructions")
+    monkeypatch.setattr(cg.model.gemm, "bf16_gemm_native", lambda: native)
+    x, weight, b = _inputs(True, True)
+    assert onednn_available(x, torch.bfloat16) is native and onednn_available(x)
+    upstream = torch.randn(37, 11, generator=torch.Generator().manual_seed(1))
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        ours, our_grads = _run(linear, x, weight, b, upstream, negative_slope=0.2)
+        ref, ref_grads = _run(_reference, x, weight, b, upstream, negative_slope=0.2)
+    assert ours.dtype == ref.dtype == torch.bfloat16
+    assert torch.allclose(ours.float(), ref.float(), rtol=2e-2, atol=2e-2)  # bfloat16 keeps ~3 digits
+    assert all(g.dtype == torch.float32 and torch.allclose(g, r, rtol=2e-2, atol=5e-2)
+               for g, r in zip(our_grads, ref_grads))
 
 
 @pytest.mark.parametrize("negative_slope", [None, 0.2])
