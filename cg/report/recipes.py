@@ -25,20 +25,39 @@ IGNORED = frozenset({*LABELS, "seed", "sweep.study", "sweep.trial", "train.progr
 
 @dataclass(frozen=True)
 class Recipe:
-    """A cell's command line and the params its runs log (ignored keys removed, values as MLflow stores them)."""
+    """A cell's command line and the params its runs log (ignored keys removed, values as MLflow stores them).
+
+    The command's config is composed when a param is first read (~0.1-0.5 s each): a cell no run reaches
+    needs only its command, and a store of a few runs leaves most of a report's cells so."""
 
     overrides: tuple[str, ...]
-    params: dict[str, str]
-    ignored: frozenset[str] = IGNORED  # keys that cannot change a result: IGNORED and what follows the seed
-    links: tuple[tuple[str, str], ...] = ()  # (key, the key its value is interpolated from), e.g. a loss's T
 
     @property
     def command(self) -> str:
         return " ".join(["python -m cg.run", *self.overrides])
 
+    @functools.cached_property
+    def _composed(self) -> tuple[dict[str, str], frozenset[str], dict[str, str]]:
+        full = compose(list(self.overrides), with_hydra=True)
+        task = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])
+        choices = {k: v for k, v in full.hydra.runtime.choices.items() if not k.startswith("hydra") and v is not None}
+        links = interpolated(task)
+        ignored = IGNORED | {key for key, source in links.items() if source == "seed"}
+        params = {key: str(value)[:6000] for key, value in run_params(task, choices).items() if key not in ignored}
+        return params, ignored, links
+
+    @property
+    def params(self) -> dict[str, str]:
+        return self._composed[0]
+
+    @property
+    def ignored(self) -> frozenset[str]:
+        """Keys that cannot change a result: IGNORED and what follows the seed."""
+        return self._composed[1]
+
     def source(self, key: str) -> str:
         """The key whose value ``key`` copies (``loss.fn.temperature: ${..temperature}``), else ``key``."""
-        links = dict(self.links)
+        links = self._composed[2]
         while key in links:
             key = links[key]
         return key
@@ -46,14 +65,8 @@ class Recipe:
 
 @functools.cache
 def recipe(overrides: tuple[str, ...]) -> Recipe:
-    """The recipe of ``python -m cg.run OVERRIDES`` (composed once per report: ~0.1 s each)."""
-    full = compose(list(overrides), with_hydra=True)
-    task = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])
-    choices = {k: v for k, v in full.hydra.runtime.choices.items() if not k.startswith("hydra") and v is not None}
-    links = interpolated(task)
-    ignored = IGNORED | {key for key, source in links.items() if source == "seed"}
-    params = {key: str(value)[:6000] for key, value in run_params(task, choices).items() if key not in ignored}
-    return Recipe(tuple(overrides), params, ignored, tuple(sorted(links.items())))
+    """The recipe of ``python -m cg.run OVERRIDES``, one per report (composed once, when first compared)."""
+    return Recipe(tuple(overrides))
 
 
 def interpolated(task) -> dict[str, str]:
