@@ -50,8 +50,8 @@ from torch_geometric.nn import GCNConv
 
 from cg.graph.build import KnowledgeGraph, build_graph, clique_order, to_data
 from cg.graph.edges import EdgeTable
-from cg.model.gemm import bf16_gemm_native
 from cg.model.encoders import GCNEncoder
+from cg.model.gemm import bf16_gemm_native
 from cg.sweep.compose import compose_full, task_config
 from cg.train.loop import adam, loss_function, sampler_for, train_step
 from cg.train.precision import autocast, lowered

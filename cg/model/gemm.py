@@ -89,8 +89,9 @@ def linear(x: Tensor, weight: Tensor, bias: Tensor | None = None, x_t: Tensor | 
     ``negative_slope > 0``, ``F.leaky_relu`` of it, computed in the GEMM's epilogue (no second pass).
 
     On oneDNN for 2-d CPU input computed in a dtype it has here (:func:`onednn_available` of
-    :func:`compute_dtype`; the operands are cast to it), on ``F.linear`` otherwise. ``x_t``: ``x.T`` contiguous, for a constant ``x`` used
-    every step (the caller keeps it, in the compute dtype); with it the weight gradient runs on oneDNN too.
+    :func:`compute_dtype`; the operands are cast to it), on ``F.linear`` otherwise. ``x_t``: ``x.T``
+    contiguous, for a constant ``x`` used every step (the caller keeps it, in the compute dtype); with it
+    the weight gradient runs on oneDNN too.
     """
     if negative_slope is not None and not negative_slope > 0:
         raise ValueError(f"negative_slope must be > 0 (the gradient reads signs from the output), got {negative_slope}")

@@ -3,11 +3,11 @@
 ``bf16`` runs the forward under CPU autocast to bfloat16, so every GEMM (torch's own, and the
 harness's oneDNN linear and dense adjacency blocks, which follow autocast themselves) multiplies
 bfloat16 operands on the CPU's matrix units (AMX / AVX512-BF16: ~7x float32 here) with float32
-accumulation (a CPU without them emulates bfloat16, slower than float32: :func:`precision_note`
-says so at a run's start). Parameters, their gradients, Adam's state and the loss stay float32 (autocast casts a
-weight for each product; its gradient flows back through the cast), as do the sparse products (torch
-has no bfloat16 sparse product on CPU) and everything the products' outputs add into. Validation and
-test run in float32 on the float32 graph.
+accumulation (a CPU without them emulates bfloat16, slower than float32: :func:`precision_note` says
+so at a run's start). Parameters, their gradients, Adam's state and the loss stay float32 (autocast
+casts a weight for each product; its gradient flows back through the cast), as do the sparse products
+(torch has no bfloat16 sparse product on CPU) and everything the products' outputs add into.
+Validation and test run in float32 on the float32 graph.
 """
 from __future__ import annotations
 
@@ -36,7 +36,8 @@ def autocast(precision: str, device: torch.device) -> AbstractContextManager:
 def precision_note(precision: str) -> str | None:
     """What a user of ``precision`` for CPU training should know first: on a CPU without bfloat16
     instructions torch emulates the bfloat16 products (measured on a 2-core AVX2 EPYC: a conv1-shaped
-    product ~5x slower than float32), so ``bf16`` is then slower, not faster; ``None`` otherwise."""
+    product ~5x slower than float32, a paper-scale epoch ~12x), so ``bf16`` is then slower, not faster;
+    ``None`` otherwise."""
     if PRECISIONS[precision] != torch.bfloat16 or bf16_gemm_native():
         return None
     return (f"train.precision={precision}: this CPU ({torch.backends.cpu.get_cpu_capability()}) has no bfloat16 "
