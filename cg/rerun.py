@@ -9,7 +9,9 @@ a scratch store, and say which numbers came out the same.
 A run is rebuilt from its ``cg.command`` (the overrides it ran with) on this checkout's ``conf/``; a config
 naming a ``_target_`` that no option of ``conf/`` names is refused. ``--threads N`` and extra overrides change
 every rerun the same way, to measure how far numbers move. Prints one line per run (exact, or the largest
-|difference| and its metric), both machines and commits, and exits 1 when any number differs.
+|difference| and its metric), both machines and commits, and exits 1 when any number differs. Of ``--all`` or
+``--page``, a run whose record no longer composes (or is refused) gets a ``refused`` line and the others go on;
+runs named by ``--run`` are all checked before the first reruns.
 """
 from __future__ import annotations
 
@@ -23,9 +25,10 @@ from dataclasses import dataclass
 import torch
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig
 
 from cg.config import check_targets, compose, project_targets, validate
-from cg.errors import CommandLine, UserError, reported
+from cg.errors import CommandLine, ConfigError, UserError, is_user_error, one_line, reported
 from cg.outputs import output_root
 from cg.tracking import RunContext
 from cg.tracking.store import find_run, open_store
@@ -50,28 +53,46 @@ class Comparison:
 def overrides_of(run: Run) -> list[str]:
     command = shlex.split(run.data.tags.get("cg.command", ""))
     if command[:3] != PREFIX:
-        raise UserError(f"run {run.info.run_id}: its cg.command {' '.join(command)!r} is not a python -m cg.run job")
+        raise ConfigError(f"run {run.info.run_id}: its cg.command {' '.join(command)!r} is not a python -m cg.run job")
     return command[3:]
 
 
-def rerun(run: Run, into: str, allowed: frozenset[str], threads: int | None = None,
-          changes: tuple[str, ...] = ()) -> Run:
-    """Run ``run``'s command again (then ``changes``) with its thread count (or ``threads``) into the store
-    ``into``; returns the new run."""
-    from cg.run import run as run_job  # noqa: PLC0415 - the job machinery, only when something reruns
-    from cg.sweep.compose import prepare_job
-
-    full = compose([*overrides_of(run), *changes, f"tracking.uri={into}", "train.progress=false"], with_hydra=True)
+def recomposed(run: Run, into: str, allowed: frozenset[str], changes: tuple[str, ...] = ()) -> DictConfig:
+    """``run``'s config (``hydra`` node included) composed again from its command on this checkout's ``conf/``,
+    then ``changes``, into the store ``into``; ``ConfigError`` naming the run when its command is not a job's,
+    no longer composes, or names a foreign ``_target_``."""
+    overrides = [*overrides_of(run), *changes, f"tracking.uri={into}", "train.progress=false"]
+    try:
+        full = compose(overrides, with_hydra=True)
+    except Exception as error:
+        if not is_user_error(error):
+            raise
+        raise ConfigError(f"run {run.info.run_id}: {one_line(error)}") from None
     check_targets(full, f"run {run.info.run_id}", allowed)
+    return full
+
+
+def prepared(run: Run, full: DictConfig) -> DictConfig:
+    """The task config of ``full`` (``run``'s ``recomposed`` config) in its own output folder, with Hydra's
+    state set as the job sees it; ``ConfigError`` when a value is out of today's range."""
+    from cg.sweep.compose import prepare_job  # noqa: PLC0415 - the job machinery, only when something reruns
+
     task = prepare_job(full, output_root() / "rerun" / run.info.run_id, 0)
     validate(task)
+    return task
+
+
+def rerun(run: Run, task: DictConfig, threads: int | None = None) -> Run:
+    """Run ``run`` again as ``task`` (``prepared``) with its thread count (or ``threads``); returns the new run."""
+    from cg.run import run as run_job  # noqa: PLC0415
+
     before = torch.get_num_threads()
     torch.set_num_threads(threads or int(run.data.tags.get("cg.threads", before)))
     try:
         run_job(task, RunContext(tags={RERUN_TAG: run.info.run_id}))
     finally:
         torch.set_num_threads(before)
-    client = MlflowClient(into)
+    client = MlflowClient(task.tracking.uri)
     experiment = client.get_experiment_by_name(task.tracking.experiment).experiment_id
     return client.search_runs([experiment], f"tags.`{RERUN_TAG}` = '{run.info.run_id}'",
                               order_by=["attributes.start_time DESC"], max_results=1)[0]
@@ -140,9 +161,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.sample is not None:
             runs = random.Random(args.seed).sample(runs, min(args.sample, len(runs)))
         into = args.into or f"sqlite:///{(output_root() / 'rerun' / 'mlflow.db').resolve()}"
-        allowed, results = project_targets(), []
+        allowed, changes = project_targets(), tuple(args.overrides)
+        check_targets(compose(list(changes)), "the command line", allowed)  # bad overrides: before any rerun
+        named = {run.info.run_id: recomposed(run, into, allowed, changes) for run in runs} if args.run else {}
+        results, refused = [], 0
         for number, run in enumerate(runs, 1):
-            results.append(compare(run, rerun(run, into, allowed, args.threads, tuple(args.overrides))))
+            try:
+                task = prepared(run, named.get(run.info.run_id) or recomposed(run, into, allowed, changes))
+            except ConfigError as error:
+                refused += 1
+                print(f"[{number}/{len(runs)}] {run.info.run_name} {run.info.run_id}: refused: {error}", flush=True)
+                continue
+            results.append(compare(run, rerun(run, task, args.threads)))
             print(f"[{number}/{len(runs)}] {line(results[-1])}", flush=True)
     exact = sum(r.exact for r in results)
     worst = {}
@@ -152,8 +182,9 @@ def main(argv: list[str] | None = None) -> int:
     moved = sorted((m for m in worst if worst[m] > 0), key=lambda m: -worst[m])
     if moved:
         print("max |diff| per metric: " + ", ".join(f"{m} {worst[m]:.3g}" for m in moved))
-    print(f"{exact} of {len(results)} runs reproduced exactly (reruns in {into})")
-    return 0 if exact == len(results) else 1
+    also = f"; {refused} refused" if refused else ""
+    print(f"{exact} of {len(results)} runs reproduced exactly{also} (reruns in {into})")
+    return 0 if exact == len(results) and not refused else 1
 
 
 if __name__ == "__main__":

@@ -37,13 +37,43 @@ def test_a_perturbed_run_is_found_and_the_others_reproduce(real_data, tmp_path):
 def test_a_command_naming_a_foreign_target_is_refused(real_data, tmp_path):
     """A run whose recorded command was edited in the store (anyone who can write the store can)."""
     user = User(tmp_path)
-    client, experiment = open_store(user.uri, "clipgraphs")
-    command = "python -m cg.run method=baseline encoder.source._target_=os.system"
-    run_id = client.create_run(experiment, tags={"cg.command": command, "cg.role": "job"}).info.run_id
-    client.set_terminated(run_id, "FINISHED")
+    run_id = recorded(user, "python -m cg.run method=baseline encoder.source._target_=os.system")
     done = user.run(f"python -m cg.rerun --run {run_id}", expect=None)
     one_line_error(done, f"run {run_id}: refused _target_='os.system'")
     assert len(user.runs()) == 1 and not (tmp_path / "outputs" / "rerun").exists()  # nothing ran
+
+
+def test_all_reruns_the_other_runs_when_some_are_refused_and_says_which(real_data, tmp_path):
+    user = User(tmp_path)
+    user.run("python -m cg.run method=baseline encoder=glove")
+    foreign = recorded(user, "python -m cg.run method=baseline encoder.source._target_=os.system")
+    gone = recorded(user, "python -m cg.run method=baseline model=no_such_model")  # an option since removed
+    not_a_job = recorded(user, "python -m cg.sweep sweeps/temperature_k.yaml")
+
+    done = user.run("python -m cg.rerun --all", expect=1)
+    lines = {line.split()[2].rstrip(":"): line for line in done.stdout.splitlines() if line.startswith("[")}
+    assert f"refused: run {foreign}: refused _target_='os.system'" in lines.pop(foreign)
+    assert "refused: " in lines[gone] and "no_such_model" in lines.pop(gone)
+    assert "refused: " in lines[not_a_job] and "is not a python -m cg.run job" in lines.pop(not_a_job)
+    (kept,) = lines.values()
+    assert ": exact (" in kept
+    assert done.stdout.strip().splitlines()[-1].startswith("1 of 1 runs reproduced exactly; 3 refused")
+
+
+def test_an_override_that_does_not_compose_is_one_line_before_any_rerun(real_data, tmp_path):
+    user = User(tmp_path)
+    recorded(user, "python -m cg.run method=baseline encoder=glove")
+    done = user.run("python -m cg.rerun --all no_such_key=1", expect=None)
+    one_line_error(done, "no_such_key")
+    assert not (tmp_path / "outputs" / "rerun").exists()
+
+
+def recorded(user: User, command: str) -> str:
+    """A finished job run recorded with ``command`` (as anyone who can write the store can), without running it."""
+    client, experiment = open_store(user.uri, "clipgraphs")
+    run_id = client.create_run(experiment, tags={"cg.command": command, "cg.role": "job"}).info.run_id
+    client.set_terminated(run_id, "FINISHED")
+    return run_id
 
 
 def test_a_run_id_the_store_does_not_hold_is_one_line(tmp_path):

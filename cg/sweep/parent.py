@@ -21,8 +21,9 @@ from optuna.trial import FrozenTrial, TrialState
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
+from cg.sweep.search import live_trials
 from cg.sweep.spec import SweepSpec
-from cg.tracking.mlflow_run import Tracker, git_commit, run_tags
+from cg.tracking.mlflow_run import STOPPED_TAG, Tracker, git_commit, run_tags
 from cg.tracking.store import open_store, shown
 
 PARENT_ATTR = "mlflow_parent_run_id"
@@ -48,6 +49,8 @@ class Tracking:
         recorded = study.user_attrs.get(PARENT_ATTR)
         if recorded and self._exists(recorded):
             self.client.update_run(recorded, status="RUNNING")
+            if STOPPED_TAG in self.client.get_run(recorded).data.tags:  # a Ctrl-C ended it before; it runs again
+                self.client.delete_tag(recorded, STOPPED_TAG)
             return recorded
         tags = {**run_tags("sweep", command, git_commit(), source="cg.sweep"), "sweep.study": study.study_name}
         run_id = self.client.create_run(self.experiment_id, tags=tags, run_name=f"sweep {study.study_name}").info.run_id
@@ -79,6 +82,16 @@ class Tracking:
             count = len(study.get_trials(deepcopy=False, states=(state,)))
             self.client.log_metric(run_id, f"n_{state.name.lower()}", count)
         self.client.set_terminated(run_id, "FINISHED")
+
+    def stop_parent(self, run_id: str, study: Study, interrupted: bool) -> None:
+        """End the parent of a worker that stopped before the study's count: KILLED (tagged interrupted) after
+        Ctrl-C, FAILED after an error; left RUNNING while another worker's trial runs (that worker ends it).
+        A resume reopens it."""
+        if live_trials(study):
+            return
+        if interrupted:
+            self.client.set_tag(run_id, STOPPED_TAG, "interrupted")
+        self.client.set_terminated(run_id, "KILLED" if interrupted else "FAILED")
 
     def _exists(self, run_id: str) -> bool:
         try:

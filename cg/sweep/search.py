@@ -2,15 +2,17 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from typing import Any
 
 import optuna
 from optuna.distributions import BaseDistribution
+from optuna.exceptions import ExperimentalWarning
 from optuna.samplers import BaseSampler, RandomSampler, TPESampler
 from optuna.storages import RDBStorage
 from optuna.study import Study
-from optuna.trial import FrozenTrial, Trial
+from optuna.trial import FrozenTrial, Trial, TrialState
 from sqlalchemy.exc import IntegrityError, ProgrammingError
 
 from cg.sweep.spec import ParamSpec, SweepSpec
@@ -82,6 +84,15 @@ def make_storage(url: str, spec: SweepSpec, on_stale: Callable[[Study, FrozenTri
             if attempt == SCHEMA_TRIES - 1:
                 raise
             time.sleep(1 + attempt)
+
+
+def live_trials(study: Study) -> int:
+    """How many of the study's trials run now, in any worker: first a trial whose heartbeat stopped (its process
+    died) is failed, and handed to the storage's ``on_stale``."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExperimentalWarning)  # heartbeats are "experimental" since Optuna 2.9
+        optuna.storages.fail_stale_trials(study)
+    return len(study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
 
 
 def suggest(trial: Trial, param: ParamSpec) -> Any:

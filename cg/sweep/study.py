@@ -24,7 +24,7 @@ from cg.outputs import output_root
 from cg.sweep.best import write_best
 from cg.sweep.compose import check_space
 from cg.sweep.parent import Tracking
-from cg.sweep.search import make_pruner, make_sampler, make_storage
+from cg.sweep.search import live_trials, make_pruner, make_sampler, make_storage
 from cg.sweep.spec import SweepSpec, SweepSpecError
 from cg.sweep.trial import COUNTED, Objective, Surplus, SweepError
 from cg.tracking.store import shown
@@ -72,7 +72,11 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
         parent = tracking.parent_run(study, storage, spec, command, base)
     out(f"study {name} in {shown(storage_url)}: {_counted(study)}/{n_trials} trials done; MLflow parent run {parent}")
     objective = Objective(spec, base, parent, directory, n_trials)
-    _optimize(study, objective, n_trials, _Progress(spec, n_trials, out), spec.heartbeat["interval"], out)
+    try:
+        _optimize(study, objective, n_trials, _Progress(spec, n_trials, out), spec.heartbeat["interval"], out)
+    except BaseException as error:  # Ctrl-C or a fault: the parent must not say RUNNING for good
+        tracking.stop_parent(parent, study, interrupted=isinstance(error, KeyboardInterrupt))
+        raise
     best = _best(study)
     if best is None:
         return SweepResult(study, None, None)
@@ -121,10 +125,7 @@ def _optimize(study: Study, objective: Objective, n_trials: int, progress: _Prog
     rest, wait: one of theirs may yet fail (or its process die) and need redoing."""
     failed, waiting = 0, False
     while True:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ExperimentalWarning)
-            optuna.storages.fail_stale_trials(study)
-        done, running = _counted(study), len(study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
+        done, running = _counted(study), live_trials(study)
         if done >= n_trials:
             return
         if done + running >= n_trials:

@@ -164,6 +164,19 @@ def test_a_live_trial_failed_as_stale_by_another_worker_does_not_stop_this_one(t
     assert any("failed as stale by another" in line for line in lines)
 
 
+def test_a_stopped_worker_ends_the_parent_failed_unless_another_worker_still_runs_a_trial(tracking_uri):
+    tracking = Tracking.open(tracking_uri, "clipgraphs")
+    parent = tracking.client.create_run(tracking.experiment_id).info.run_id
+    study = optuna.create_study()
+    elsewhere = study.ask()  # another worker's trial, still running
+    tracking.stop_parent(parent, study, interrupted=False)
+    assert tracking.client.get_run(parent).info.status == "RUNNING"
+    study.tell(elsewhere, 0.5)
+    tracking.stop_parent(parent, study, interrupted=False)
+    run = tracking.client.get_run(parent)
+    assert run.info.status == "FAILED" and "cg.stopped" not in run.data.tags  # a fault, not a Ctrl-C
+
+
 def test_a_storage_where_nothing_answers_is_one_line_before_any_run(tmp_path):
     user = User(tmp_path)
     storage = f"postgresql://cg:secret@127.0.0.1:{free_port()}/cg"

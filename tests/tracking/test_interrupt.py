@@ -23,13 +23,14 @@ from cg.tracking.mlflow_run import STOPPED_TAG
 from cg.tracking.store import open_store
 from tests.cli import ROOT, User
 from tests.conftest import compose_config
+from tests.sweep.conftest import TINY
 
 FOREVER = ["train.epochs=10000000", "train.patience=10000000", "train.progress=false"]  # stopped long before
 
 
-def interrupted(user: User, args: list[str], training: int) -> subprocess.CompletedProcess:
-    """Run ``python -m cg.run ARGS``, press Ctrl-C once ``training`` runs train, return how it ended."""
-    command = subprocess.Popen([sys.executable, "-m", "cg.run", *args], cwd=ROOT, env=user.env(), text=True,
+def interrupted(user: User, args: list[str], training: int, module: str = "cg.run") -> subprocess.CompletedProcess:
+    """Run ``python -m MODULE ARGS``, press Ctrl-C once ``training`` runs train, return how it ended."""
+    command = subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, env=user.env(), text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
@@ -56,6 +57,22 @@ def test_ctrl_c_on_a_multirun_ends_the_parent_and_its_job_killed_in_one_line(rea
     assert all(user.tags(r["run_uuid"])[STOPPED_TAG] == "interrupted" for r in runs)
     (parent,) = [r for r in runs if user.tags(r["run_uuid"])["cg.role"] == "parent"]
     assert {user.tags(r["run_uuid"]).get("mlflow.parentRunId") for r in runs if r != parent} == {parent["run_uuid"]}
+
+
+def test_ctrl_c_on_a_sweep_ends_its_parent_killed_and_a_resume_finishes_it(real_data, tmp_path):
+    user, spec = User(tmp_path), tmp_path / "tiny.yaml"
+    spec.write_text(TINY.format(n_trials=1))
+    study = ["--dir", str(tmp_path / "study")]
+    done = interrupted(user, [str(spec), *study, *FOREVER], training=1, module="cg.sweep")
+    assert done.returncode == INTERRUPTED, done.stderr[-3000:]
+    assert [line for line in done.stderr.splitlines() if line.strip()] == ["interrupted"]
+    role = lambda run: user.tags(run["run_uuid"])["cg.role"]
+    ended = {role(run): (run["status"], user.tags(run["run_uuid"]).get(STOPPED_TAG)) for run in user.runs()}
+    assert ended == {"sweep": ("KILLED", "interrupted"), "trial": ("KILLED", "interrupted")}
+
+    user.run(f"python -m cg.sweep {spec} {' '.join(study)}")  # the file's 6 epochs: it finishes the study
+    (parent,) = [run for run in user.runs() if role(run) == "sweep"]
+    assert parent["status"] == "FINISHED" and STOPPED_TAG not in user.tags(parent["run_uuid"])
 
 
 class _Kept(logging.Handler):
