@@ -18,17 +18,23 @@ def test_a_perturbed_run_is_found_and_the_others_reproduce(real_data, tmp_path):
     client = MlflowClient(user.uri)
     perturbed = runs["gcn·vit·s0"]
     client.log_metric(perturbed, "test_mAP", user.metric(perturbed, "test_mAP") + 0.01, step=1)  # a drifted number
+    foreign = recorded(user, "python -m cg.run method=baseline encoder.source._target_=os.system")
+    gone = recorded(user, "python -m cg.run method=baseline model=no_such_model")  # an option since removed
+    not_a_job = recorded(user, "python -m cg.sweep sweeps/temperature_k.yaml")
 
     done = user.run("python -m cg.rerun --all", expect=1)
     lines = {line.split()[2].rstrip(":"): line for line in done.stdout.splitlines() if line.startswith("[")}
+    assert f"refused: run {foreign}: refused _target_='os.system'" in lines[foreign]  # the others still rerun
+    assert "refused: " in lines[gone] and "no_such_model" in lines[gone]
+    assert "refused: " in lines[not_a_job] and "is not a python -m cg.run job" in lines[not_a_job]
     assert lines[perturbed].split(": ", 1)[1].startswith("DIFFERS: max |diff| 0.01 (test_mAP; 1 metrics)")
     for name in ("baseline·vit", "baseline·glove"):
         assert ": exact (" in lines[runs[name]]
         machine = lines[runs[name]].split("| machine ")[1].split(" | ")[0]
         assert " -> " not in machine  # the same machine on both sides, named once
-    assert done.stdout.strip().splitlines()[-1].startswith("2 of 3 runs reproduced exactly")
+    assert done.stdout.strip().splitlines()[-1].startswith("2 of 3 runs reproduced exactly; 3 refused")
     reruns = User(tmp_path / "outputs" / "rerun").runs()  # the scratch store, not the user's
-    assert len(reruns) == 3 and len(user.runs()) == 4
+    assert len(reruns) == 3 and len(user.runs()) == 7
 
     page = user.run("python -m cg.rerun --page baselines.md --sample 1 --seed 3")
     assert page.stdout.strip().splitlines()[-1].startswith("1 of 1 runs reproduced exactly")
@@ -37,27 +43,11 @@ def test_a_perturbed_run_is_found_and_the_others_reproduce(real_data, tmp_path):
 def test_a_command_naming_a_foreign_target_is_refused(real_data, tmp_path):
     """A run whose recorded command was edited in the store (anyone who can write the store can)."""
     user = User(tmp_path)
+    fine = recorded(user, "python -m cg.run method=baseline encoder=glove")  # named first: checked, not rerun
     run_id = recorded(user, "python -m cg.run method=baseline encoder.source._target_=os.system")
-    done = user.run(f"python -m cg.rerun --run {run_id}", expect=None)
+    done = user.run(f"python -m cg.rerun --run {fine} --run {run_id}", expect=None)
     one_line_error(done, f"run {run_id}: refused _target_='os.system'")
-    assert len(user.runs()) == 1 and not (tmp_path / "outputs" / "rerun").exists()  # nothing ran
-
-
-def test_all_reruns_the_other_runs_when_some_are_refused_and_says_which(real_data, tmp_path):
-    user = User(tmp_path)
-    user.run("python -m cg.run method=baseline encoder=glove")
-    foreign = recorded(user, "python -m cg.run method=baseline encoder.source._target_=os.system")
-    gone = recorded(user, "python -m cg.run method=baseline model=no_such_model")  # an option since removed
-    not_a_job = recorded(user, "python -m cg.sweep sweeps/temperature_k.yaml")
-
-    done = user.run("python -m cg.rerun --all", expect=1)
-    lines = {line.split()[2].rstrip(":"): line for line in done.stdout.splitlines() if line.startswith("[")}
-    assert f"refused: run {foreign}: refused _target_='os.system'" in lines.pop(foreign)
-    assert "refused: " in lines[gone] and "no_such_model" in lines.pop(gone)
-    assert "refused: " in lines[not_a_job] and "is not a python -m cg.run job" in lines.pop(not_a_job)
-    (kept,) = lines.values()
-    assert ": exact (" in kept
-    assert done.stdout.strip().splitlines()[-1].startswith("1 of 1 runs reproduced exactly; 3 refused")
+    assert len(user.runs()) == 2 and not (tmp_path / "outputs" / "rerun").exists()  # nothing ran
 
 
 def test_an_override_that_does_not_compose_is_one_line_before_any_rerun(real_data, tmp_path):
