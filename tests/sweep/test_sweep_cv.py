@@ -47,3 +47,5 @@ def test_a_cv_sweep_refuses_a_run_selected_on_val(real_data, tracking_uri, optio
                                overrides=("method=prototypes", "selection=val", "arch=rn50"))
     with pytest.raises(SweepError, match="best_val_cv_mAP"):
         run_study(spec, dataclasses.replace(options, overrides=("method.adapter.steps=10",)), out=lambda line: None)
+    (parent,), _ = sweep_runs(tracking_uri, "prototypes_cv")
+    assert parent.info.status == "FAILED" and "cg.stopped" not in parent.data.tags  # not left RUNNING
