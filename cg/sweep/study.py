@@ -125,7 +125,8 @@ def _optimize(study: Study, objective: Objective, n_trials: int, progress: _Prog
     rest, wait: one of theirs may yet fail (or its process die) and need redoing."""
     failed, waiting = 0, False
     while True:
-        done, running = _counted(study), live_trials(study)
+        running = live_trials(study)  # first: a dead worker's trial is failed, and handed back for retrying
+        done = _counted(study)
         if done >= n_trials:
             return
         if done + running >= n_trials:
