@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import re
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import pandas as pd
 from omegaconf import OmegaConf
@@ -21,6 +22,12 @@ from cg.tracking.params import LABELS, run_params
 INTERPOLATION = re.compile(r"\$\{(\.*)([A-Za-z_][\w.]*)\}")  # ${seed}, ${..temperature}; not resolvers
 IGNORED = frozenset({*LABELS, "seed", "sweep.study", "sweep.trial", "train.progress", "train.tsne", "images",
                      "extract.store", "features.source.store", "extract.mapping", "arch.weights"})
+
+
+class _Composed(NamedTuple):
+    params: dict[str, str]  # what a run of the recipe logs, ignored keys removed
+    ignored: frozenset[str]
+    links: dict[str, str]  # key -> the key whose value it interpolates
 
 
 @dataclass(frozen=True)
@@ -37,27 +44,27 @@ class Recipe:
         return " ".join(["python -m cg.run", *self.overrides])
 
     @functools.cached_property
-    def _composed(self) -> tuple[dict[str, str], frozenset[str], dict[str, str]]:
+    def _composed(self) -> _Composed:
         full = compose(list(self.overrides), with_hydra=True)
         task = OmegaConf.masked_copy(full, [k for k in full if k != "hydra"])
         choices = {k: v for k, v in full.hydra.runtime.choices.items() if not k.startswith("hydra") and v is not None}
         links = interpolated(task)
         ignored = IGNORED | {key for key, source in links.items() if source == "seed"}
         params = {key: str(value)[:6000] for key, value in run_params(task, choices).items() if key not in ignored}
-        return params, ignored, links
+        return _Composed(params, ignored, links)
 
     @property
     def params(self) -> dict[str, str]:
-        return self._composed[0]
+        return self._composed.params
 
     @property
     def ignored(self) -> frozenset[str]:
         """Keys that cannot change a result: IGNORED and what follows the seed."""
-        return self._composed[1]
+        return self._composed.ignored
 
     def source(self, key: str) -> str:
         """The key whose value ``key`` copies (``loss.fn.temperature: ${..temperature}``), else ``key``."""
-        links = self._composed[2]
+        links = self._composed.links
         while key in links:
             key = links[key]
         return key
