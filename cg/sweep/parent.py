@@ -1,5 +1,7 @@
 """The study's MLflow parent run: one per study, its id kept in the study itself so every worker and
-every resume nests its trials under the same run (tag ``sweep.study`` finds it in the MLflow UI).
+every resume nests its trials under the same run (tag ``sweep.study`` finds it in the MLflow UI). Its
+``cg.process`` names the worker that last started a trial, so a study whose workers all died ends FAILED
+as any dead run does.
 
 Workers on several machines share nothing but the study's database and the tracking store, so the id is
 recorded there atomically: each worker that finds none creates a candidate run and offers it; the
@@ -23,6 +25,7 @@ from sqlalchemy.exc import IntegrityError
 
 from cg.sweep.search import live_trials
 from cg.sweep.spec import SweepSpec
+from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags
 from cg.tracking.mlflow_run import STOPPED_TAG, Tracker, git_commit, run_tags
 from cg.tracking.store import open_store, shown
 
@@ -48,11 +51,10 @@ class Tracking:
         fixed overrides ``base``) and the search-space file."""
         recorded = study.user_attrs.get(PARENT_ATTR)
         if recorded and self._exists(recorded):
-            self.client.update_run(recorded, status="RUNNING")
-            if STOPPED_TAG in self.client.get_run(recorded).data.tags:  # a Ctrl-C ended it before; it runs again
-                self.client.delete_tag(recorded, STOPPED_TAG)
+            self.hold_parent(recorded)
             return recorded
-        tags = {**run_tags("sweep", command, git_commit(), source="cg.sweep"), "sweep.study": study.study_name}
+        tags = {**run_tags("sweep", command, git_commit(), source="cg.sweep"), "sweep.study": study.study_name,
+                **process_tags()}
         run_id = self.client.create_run(self.experiment_id, tags=tags, run_name=f"sweep {study.study_name}").info.run_id
         winner = replace_attr(storage, study.study_name, PARENT_ATTR, recorded, run_id)
         if winner != run_id:  # another worker's parent was recorded first
@@ -61,6 +63,14 @@ class Tracking:
         Tracker(self.client, run_id).log_params(study_params(spec, study.study_name, base))
         self.client.log_text(run_id, spec.path.read_text(), "sweep.yaml")
         return run_id
+
+    def hold_parent(self, run_id: str) -> None:
+        """Make this worker the parent's writer (``cg.process``, what the store's reaping reads) and the parent
+        RUNNING again, without the tags of an earlier ending: a Ctrl-C's, or the reaping's when the worker
+        recorded before died (SIGKILL) while this one lived. Each worker calls it before each trial."""
+        self.client.set_tag(run_id, PROCESS_TAG, process_tags()[PROCESS_TAG])  # first: no reaping in between
+        self.client.update_run(run_id, status="RUNNING")
+        self._drop_endings(run_id)
 
     def fail_trial_runs(self, study_name: str, number: int) -> None:
         """Mark FAILED what a killed process left RUNNING for trial ``number``."""
@@ -81,6 +91,7 @@ class Tracking:
         for state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL):
             count = len(study.get_trials(deepcopy=False, states=(state,)))
             self.client.log_metric(run_id, f"n_{state.name.lower()}", count)
+        self._drop_endings(run_id)  # a worker that died after this one's last trial was reaped
         self.client.set_terminated(run_id, "FINISHED")
 
     def stop_parent(self, run_id: str, study: Study, interrupted: bool) -> None:
@@ -92,6 +103,10 @@ class Tracking:
         if interrupted:
             self.client.set_tag(run_id, STOPPED_TAG, "interrupted")
         self.client.set_terminated(run_id, "KILLED" if interrupted else "FAILED")
+
+    def _drop_endings(self, run_id: str) -> None:
+        for stale in {STOPPED_TAG, FAILURE_TAG} & set(self.client.get_run(run_id).data.tags):
+            self.client.delete_tag(run_id, stale)
 
     def _exists(self, run_id: str) -> bool:
         try:

@@ -71,7 +71,7 @@ def run_study(spec: SweepSpec, options: SweepOptions = SweepOptions(), out: Call
         command = shown(" ".join(["python -m cg.sweep", *sys.argv[1:]]))  # a --storage password stays out of MLflow
         parent = tracking.parent_run(study, storage, spec, command, base)
     out(f"study {name} in {shown(storage_url)}: {_counted(study)}/{n_trials} trials done; MLflow parent run {parent}")
-    objective = Objective(spec, base, parent, directory, n_trials)
+    objective = Objective(spec, base, tracking, parent, directory, n_trials)
     try:
         _optimize(study, objective, n_trials, _Progress(spec, n_trials, out), spec.heartbeat["interval"], out)
     except BaseException as error:  # Ctrl-C or a fault: the parent must not say RUNNING for good

@@ -12,6 +12,7 @@ from optuna.trial import Trial, TrialState
 from cg.errors import UserError
 from cg.run import run
 from cg.sweep.compose import compose_full, override, prepare_job
+from cg.sweep.parent import Tracking
 from cg.sweep.search import suggest
 from cg.sweep.spec import PRUNE_METRIC, SweepSpec
 from cg.tracking import RunContext, RunStopped
@@ -52,12 +53,14 @@ class Objective:
 
     spec: SweepSpec
     base: tuple[str, ...]  # the fixed overrides, then the command line's
+    tracking: Tracking
     parent_run_id: str
     directory: Path
     n_trials: int
 
     def __call__(self, trial: Trial) -> float:
         self._check_surplus(trial)
+        self.tracking.hold_parent(self.parent_run_id)
         trial.set_user_attr("sweep.worker", f"{socket.gethostname()}:{os.getpid()}")
         overrides = [*self.base, *(override(p.key, suggest(trial, p)) for p in self.spec.params)]
         cfg = prepare_job(compose_full(overrides), self.directory / "trials" / f"{trial.number:04d}", trial.number)

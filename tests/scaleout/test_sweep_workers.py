@@ -65,6 +65,7 @@ def check_study(storage: str, server: str, experiment: str, n_trials: int) -> li
     assert len(counted) == n_trials
     parents, runs = study_runs(server, experiment)
     assert len(parents) == 1 and {r.data.tags["mlflow.parentRunId"] for r in runs} == {parents[0].info.run_id}
+    assert parents[0].info.status == "FINISHED" and "cg.failure" not in parents[0].data.tags  # even if a worker died
     finished = Counter(int(r.data.tags["sweep.trial"]) for r in runs if r.info.status in ("FINISHED", "KILLED"))
     assert finished == Counter(t.number for t in counted)  # no trial run twice, none lost
     return trials

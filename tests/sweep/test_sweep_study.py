@@ -16,6 +16,9 @@ from cg.sweep.__main__ import main
 from cg.sweep.parent import Tracking
 from cg.sweep.study import _optimize, _Progress
 from cg.sweep.trial import Objective
+from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags
+from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.store import open_store
 from tests.cli import User, one_line_error
 from tests.conftest import compose_config
 from tests.services import free_port
@@ -85,8 +88,11 @@ def test_a_pruned_trial_ends_killed_at_the_report_that_pruned_it(real_data, trac
     storage = optuna.storages.RDBStorage(f"sqlite:///{options.directory / 'optuna.db'}")
     study = optuna.create_study(study_name="always", direction="maximize", sampler=optuna.samplers.RandomSampler(seed=0),
                                 pruner=optuna.pruners.ThresholdPruner(lower=1.1), storage=storage)
-    parent = Tracking.open(tracking_uri, "clipgraphs").parent_run(study, storage, spec, "test", spec.overrides)
-    study.optimize(Objective(spec, spec.overrides, parent, options.directory, 1), n_trials=1)
+    tracking = Tracking.open(tracking_uri, "clipgraphs")
+    parent = tracking.parent_run(study, storage, spec, "test", spec.overrides)
+    tracking.client.set_terminated(parent, "FAILED")  # as the reaping leaves it when its recorded worker died
+    study.optimize(Objective(spec, spec.overrides, tracking, parent, options.directory, 1), n_trials=1)
+    assert tracking.client.get_run(parent).info.status == "RUNNING"  # the worker of a trial holds it again
     (trial,) = study.trials
     assert trial.state == TrialState.PRUNED and list(trial.intermediate_values) == [0]
     (_,), (run,) = sweep_runs(tracking_uri, "always")
@@ -109,6 +115,10 @@ def test_a_killed_study_resumes_to_the_full_count_without_duplicates(real_data, 
     assert {r.info.status for r in sweep_runs(tracking_uri, "tiny")[1] if r.data.tags["sweep.trial"] == str(killed)} \
         in ({"RUNNING"}, {"KILLED"})
 
+    open_store(tracking_uri, "clipgraphs")  # what any cg command on this host does first: it reaps dead runs
+    (parent,), _ = sweep_runs(tracking_uri, "tiny")
+    assert parent.info.status == "FAILED" and FAILURE_TAG in parent.data.tags  # its only worker died
+
     done_before = _counted(options)
     result = run_study(load_spec(tiny_spec), dataclasses.replace(options, n_trials=done_before + 2), out=lambda _: None)
 
@@ -117,8 +127,8 @@ def test_a_killed_study_resumes_to_the_full_count_without_duplicates(real_data, 
     assert trials[killed].state == TrialState.FAIL
     retried = [t for t in trials if t.system_attrs.get("failed_trial") == killed]
     assert len(retried) == 1 and retried[0].params == trials[killed].params  # same values, tried again
-    parents, runs = sweep_runs(tracking_uri, "tiny")
-    assert len(parents) == 1
+    (parent,), runs = sweep_runs(tracking_uri, "tiny")
+    assert parent.info.status == "FINISHED" and FAILURE_TAG not in parent.data.tags  # the resume finished it
     assert counted_runs(runs) == Counter(t.number for t in trials if t.state.name in COUNTED)
     assert {r.info.status for r in runs if r.data.tags["sweep.trial"] == str(killed)} == {"FAILED"}
 
@@ -174,7 +184,18 @@ def test_a_stopped_worker_ends_the_parent_failed_unless_another_worker_still_run
     study.tell(elsewhere, 0.5)
     tracking.stop_parent(parent, study, interrupted=False)
     run = tracking.client.get_run(parent)
-    assert run.info.status == "FAILED" and "cg.stopped" not in run.data.tags  # a fault, not a Ctrl-C
+    assert run.info.status == "FAILED" and STOPPED_TAG not in run.data.tags  # a fault, not a Ctrl-C
+
+
+def test_holding_the_parent_makes_this_worker_its_writer_and_drops_an_earlier_ending(tracking_uri):
+    tracking = Tracking.open(tracking_uri, "clipgraphs")
+    ended = {PROCESS_TAG: "this-host boot 999999999 1", STOPPED_TAG: "interrupted", FAILURE_TAG: "process died"}
+    parent = tracking.client.create_run(tracking.experiment_id, tags=ended).info.run_id
+    tracking.client.set_terminated(parent, "FAILED")
+    tracking.hold_parent(parent)
+    run = tracking.client.get_run(parent)
+    assert run.info.status == "RUNNING" and run.data.tags[PROCESS_TAG] == process_tags()[PROCESS_TAG]
+    assert not {STOPPED_TAG, FAILURE_TAG} & set(run.data.tags)
 
 
 def test_a_storage_where_nothing_answers_is_one_line_before_any_run(tmp_path):

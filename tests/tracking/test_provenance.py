@@ -7,6 +7,7 @@ import os
 import pwd
 import subprocess
 
+from cg.tracking.liveness import died
 from cg.tracking.machine import machine_tags
 from tests.cli import ROOT, User
 
@@ -71,7 +72,8 @@ def test_a_sweep_parent_logs_its_study_and_where_it_came_from(real_data, tmp_pat
         "fixed.train.progress": "false", "fixed.train.tsne": "false", "fixed.train.lr": "0.003"}
     tags = user.tags(parent["run_uuid"])
     assert parent["status"] == "FINISHED" and tags["cg.role"] == "sweep" and tags["sweep.study"] == "tiny"
-    assert tags["cg.command"] == line and "cg.process" not in tags  # workers share it: no one process owns it
+    assert tags["cg.command"] == line
+    assert died(tags["cg.process"])  # the worker that last started a trial: the finished command, gone now
     assert_provenance(tags, "cg.sweep")
     (trial,) = user.runs("name = 'tiny#0'")
     trial_tags = user.tags(trial["run_uuid"])
