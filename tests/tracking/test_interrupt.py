@@ -59,20 +59,16 @@ def test_ctrl_c_on_a_multirun_ends_the_parent_and_its_job_killed_in_one_line(rea
     assert {user.tags(r["run_uuid"]).get("mlflow.parentRunId") for r in runs if r != parent} == {parent["run_uuid"]}
 
 
-def test_ctrl_c_on_a_sweep_ends_its_parent_killed_and_a_resume_finishes_it(real_data, tmp_path):
+def test_ctrl_c_on_a_sweep_ends_its_parent_and_its_trial_killed(real_data, tmp_path):
+    """A resume takes the parent back (tests/sweep/test_sweep_study.py)."""
     user, spec = User(tmp_path), tmp_path / "tiny.yaml"
     spec.write_text(TINY.format(n_trials=1))
-    study = ["--dir", str(tmp_path / "study")]
-    done = interrupted(user, [str(spec), *study, *FOREVER], training=1, module="cg.sweep")
+    done = interrupted(user, [str(spec), "--dir", str(tmp_path / "study"), *FOREVER], training=1, module="cg.sweep")
     assert done.returncode == INTERRUPTED, done.stderr[-3000:]
     assert [line for line in done.stderr.splitlines() if line.strip()] == ["interrupted"]
     role = lambda run: user.tags(run["run_uuid"])["cg.role"]
     ended = {role(run): (run["status"], user.tags(run["run_uuid"]).get(STOPPED_TAG)) for run in user.runs()}
     assert ended == {"sweep": ("KILLED", "interrupted"), "trial": ("KILLED", "interrupted")}
-
-    user.run(f"python -m cg.sweep {spec} {' '.join(study)}")  # the file's 6 epochs: it finishes the study
-    (parent,) = [run for run in user.runs() if role(run) == "sweep"]
-    assert parent["status"] == "FINISHED" and STOPPED_TAG not in user.tags(parent["run_uuid"])
 
 
 class _Kept(logging.Handler):
