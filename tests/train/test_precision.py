@@ -9,11 +9,11 @@ import torch
 from hydra.utils import instantiate
 from torch.utils._python_dispatch import TorchDispatchMode
 
+import cg.train.precision
 from cg.graph.build import build_graph
 from cg.model.gemm import bf16_gemm_native
 from cg.run import run
 from cg.train.loop import adam, loss_function, sampler_for, train_step
-import cg.train.precision
 from cg.train.precision import lowered, precision_note
 from tests.conftest import compose_config
 
