@@ -11,6 +11,7 @@ and adopt the winner.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -30,6 +31,8 @@ from cg.tracking.mlflow_run import STOPPED_TAG, Tracker, git_commit, run_tags
 from cg.tracking.store import open_store, shown
 
 PARENT_ATTR = "mlflow_parent_run_id"
+RACE_LOST = ("UNIQUE constraint failed", "duplicate key value", "Duplicate entry")  # sqlite, PostgreSQL, MySQL
+SHARED_TRIES = 3
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,7 @@ class Tracking:
         """Make this worker the parent's writer (``cg.process``, what the store's reaping reads) and the parent
         RUNNING again, without the tags of an earlier ending: a Ctrl-C's, or the reaping's when the worker
         recorded before died (SIGKILL) while this one lived. Each worker calls it before each trial."""
-        self.client.set_tag(run_id, PROCESS_TAG, process_tags()[PROCESS_TAG])  # first: no reaping in between
+        self._shared(self.client.set_tag, run_id, PROCESS_TAG, process_tags()[PROCESS_TAG])  # first: no reaping between
         self.client.update_run(run_id, status="RUNNING")
         self._drop_endings(run_id)
 
@@ -84,13 +87,13 @@ class Tracking:
         (``n_complete``, ``n_pruned``, ``n_fail``) on the parent and end it FINISHED (a later, larger
         --n-trials reopens it)."""
         # tags, not params: a resumed study may find a better trial, and MLflow never changes a param
-        self.client.set_tag(run_id, "sweep.best_trial", str(best.number))
+        self._shared(self.client.set_tag, run_id, "sweep.best_trial", str(best.number))
         for key, value in best.params.items():
-            self.client.set_tag(run_id, f"sweep.best.{key}", str(value))
-        self.client.log_metric(run_id, objective, best.value)
+            self._shared(self.client.set_tag, run_id, f"sweep.best.{key}", str(value))
+        self._shared(self.client.log_metric, run_id, objective, best.value)
         for state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL):
             count = len(study.get_trials(deepcopy=False, states=(state,)))
-            self.client.log_metric(run_id, f"n_{state.name.lower()}", count)
+            self._shared(self.client.log_metric, run_id, f"n_{state.name.lower()}", count)
         self._drop_endings(run_id)  # a worker that died after this one's last trial was reaped
         self.client.set_terminated(run_id, "FINISHED")
 
@@ -101,12 +104,28 @@ class Tracking:
         if live_trials(study):
             return
         if interrupted:
-            self.client.set_tag(run_id, STOPPED_TAG, "interrupted")
+            self._shared(self.client.set_tag, run_id, STOPPED_TAG, "interrupted")
         self.client.set_terminated(run_id, "KILLED" if interrupted else "FAILED")
 
     def _drop_endings(self, run_id: str) -> None:
         for stale in {STOPPED_TAG, FAILURE_TAG} & set(self.client.get_run(run_id).data.tags):
-            self.client.delete_tag(run_id, stale)
+            try:
+                self.client.delete_tag(run_id, stale)
+            except MlflowException as error:
+                if error.error_code != "RESOURCE_DOES_NOT_EXIST":  # else another worker dropped it first
+                    raise
+
+    def _shared(self, write: Callable[..., object], *args: object) -> None:
+        """One write to the parent, which every worker writes: MLflow looks a tag (or a latest metric) up,
+        then inserts it, so of two workers writing one key at once the later insert fails on the unique key.
+        Written again, it finds the row and updates it."""
+        for attempt in range(SHARED_TRIES):
+            try:
+                write(*args)
+                return
+            except MlflowException as error:
+                if attempt == SHARED_TRIES - 1 or not any(words in str(error) for words in RACE_LOST):
+                    raise
 
     def _exists(self, run_id: str) -> bool:
         try:

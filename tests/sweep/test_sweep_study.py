@@ -7,6 +7,7 @@ from collections import Counter
 
 import optuna
 import pytest
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 from optuna.trial import TrialState
 
@@ -196,6 +197,34 @@ def test_holding_the_parent_makes_this_worker_its_writer_and_drops_an_earlier_en
     run = tracking.client.get_run(parent)
     assert run.info.status == "RUNNING" and run.data.tags[PROCESS_TAG] == process_tags()[PROCESS_TAG]
     assert not {STOPPED_TAG, FAILURE_TAG} & set(run.data.tags)
+
+
+class _Raced(MlflowClient):
+    """Another worker writes each tag key first, between this worker's look-up and its insert (what the
+    Postgres-backed server answered in CI), and drops each tag just before this worker does."""
+
+    def set_tag(self, run_id, key, value, **kwargs):
+        if key not in self.get_run(run_id).data.tags:
+            super().set_tag(run_id, key, "the other worker's")
+            raise MlflowException(f"BAD_REQUEST: (psycopg.errors.UniqueViolation) duplicate key value violates "
+                                  f'unique constraint "tag_pk" DETAIL: Key (key, run_uuid)=({key}, {run_id}) already exists.')
+        super().set_tag(run_id, key, value, **kwargs)
+
+    def delete_tag(self, run_id, key):
+        super().delete_tag(run_id, key)
+        super().delete_tag(run_id, key)  # ours: MLflow says there is no such tag
+
+
+def test_workers_writing_one_key_of_the_parent_at_once_both_succeed_and_a_real_fault_still_raises(tracking_uri):
+    _, experiment = open_store(tracking_uri, "clipgraphs")
+    tracking = Tracking(_Raced(tracking_uri), experiment)
+    parent = tracking.client.create_run(experiment, tags={STOPPED_TAG: "interrupted"}).info.run_id
+    tracking.hold_parent(parent)
+    run = tracking.client.get_run(parent)
+    assert run.data.tags[PROCESS_TAG] == process_tags()[PROCESS_TAG] and STOPPED_TAG not in run.data.tags
+    with pytest.raises(MlflowException) as refused:  # a refusal, not a lost race: it still raises
+        tracking._shared(tracking.client.set_tag, parent, "no such key!", "v")
+    assert "UniqueViolation" not in str(refused.value)
 
 
 def test_a_storage_where_nothing_answers_is_one_line_before_any_run(tmp_path):
