@@ -70,10 +70,14 @@ class Tracking:
     def hold_parent(self, run_id: str) -> None:
         """Make this worker the parent's writer (``cg.process``, what the store's reaping reads) and the parent
         RUNNING again, without the tags of an earlier ending: a Ctrl-C's, or the reaping's when the worker
-        recorded before died (SIGKILL) while this one lived. Each worker calls it before each trial."""
-        self._shared(self.client.set_tag, run_id, PROCESS_TAG, process_tags()[PROCESS_TAG])  # first: no reaping between
-        self.client.update_run(run_id, status="RUNNING")
-        self._drop_endings(run_id)
+        recorded before died (SIGKILL) while this one lived. Each worker calls it before each trial, so it
+        writes only what changed (one read for a study's lone worker)."""
+        run, mine = self.client.get_run(run_id), process_tags()[PROCESS_TAG]
+        if run.data.tags.get(PROCESS_TAG) != mine:  # first: no reaping between the status and the writer
+            self._shared(self.client.set_tag, run_id, PROCESS_TAG, mine)
+        if run.info.status != "RUNNING":
+            self.client.update_run(run_id, status="RUNNING")
+        self._drop_endings(run_id, run.data.tags)
 
     def fail_trial_runs(self, study_name: str, number: int) -> None:
         """Mark FAILED what a killed process left RUNNING for trial ``number``."""
@@ -94,7 +98,7 @@ class Tracking:
         for state in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL):
             count = len(study.get_trials(deepcopy=False, states=(state,)))
             self._shared(self.client.log_metric, run_id, f"n_{state.name.lower()}", count)
-        self._drop_endings(run_id)  # a worker that died after this one's last trial was reaped
+        self._drop_endings(run_id, self.client.get_run(run_id).data.tags)  # a worker dead since this one's last trial
         self.client.set_terminated(run_id, "FINISHED")
 
     def stop_parent(self, run_id: str, study: Study, interrupted: bool) -> None:
@@ -107,8 +111,8 @@ class Tracking:
             self._shared(self.client.set_tag, run_id, STOPPED_TAG, "interrupted")
         self.client.set_terminated(run_id, "KILLED" if interrupted else "FAILED")
 
-    def _drop_endings(self, run_id: str) -> None:
-        for stale in {STOPPED_TAG, FAILURE_TAG} & set(self.client.get_run(run_id).data.tags):
+    def _drop_endings(self, run_id: str, tags: dict[str, str]) -> None:
+        for stale in {STOPPED_TAG, FAILURE_TAG} & set(tags):
             try:
                 self.client.delete_tag(run_id, stale)
             except MlflowException as error:
