@@ -10,8 +10,8 @@ defaults:
   - arch: vit          # CLIP backbone: vit | rn50 | convnext
   - features: released_text
   - protocol: unseen
-  - selection: val    # how settings are chosen without the test objects: val | cv
-  - labels: released  # the training objects' rooms: released | housekeep_top | housekeep_soft
+  - selection: val    # how settings are chosen without the test objects: val | cv | cv_category
+  - labels: released  # the training objects' rooms: released | housekeep_top | housekeep_soft | mixed
   - edges: paper
   - model: gcn
   - loss: clipgraphs

@@ -16,7 +16,8 @@ from tests.conftest import CONF, compose_config
 GROUPS = ["method", "encoder", "arch", "features", "protocol", "selection", "labels", "edges", "model", "loss",
           "sampling", "inference", "train", "evaluate", "extract", "paths", "tracking"]
 OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
-ONLY_WITH = {"arch=ensemble_mean": ["method=prototypes"], "labels=housekeep_soft": ["method=prototypes"]}
+ONLY_WITH = {"arch=ensemble_mean": ["method=prototypes"], "labels=housekeep_soft": ["method=prototypes"],
+             "labels=mixed": ["method=prototypes"]}
 
 
 @pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
@@ -97,9 +98,11 @@ def test_an_output_folder_under_a_file_is_named(tmp_path):
     ("seed=-1", "seed=-1: expected an integer >= 0"),
     ("tracking.experiment=''", "tracking.experiment='': expected an experiment name"),
     ("selection=cv selection.folds=1", "selection.folds=1: expected >= 2"),
+    ("method=prototypes labels=mixed labels.housekeep_weight=1.5", "labels.housekeep_weight=1.5: expected a fraction"),
     ("method=prototypes method.search.pull=[]", "method.search.pull"),
     ("method=cache method.search.beta=[fast]", "method.search.beta"),
-    ("labels=housekeep_soft", "labels=housekeep_soft gives soft room scores"),
+    ("labels=housekeep_soft", "labels=housekeep_soft and labels=mixed give soft room scores"),
+    ("labels=mixed", "labels=housekeep_soft and labels=mixed give soft room scores"),
     ("arch=ensemble_mean", "arch=ensemble_mean averages per-backbone fits"),
     ("method=prototypes arch=ensemble_mean arch.combine=median", "arch.combine='median'"),
     ("method=wise method.adapter.steps=-1", "method.adapter.steps=-1: expected an integer >= 0"),

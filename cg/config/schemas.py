@@ -118,7 +118,7 @@ class ProtocolSchema:
 
 @dataclass
 class SelectionSchema:
-    _target_: str = MISSING  # cg.train.selection: ValSelection | CrossValidation
+    _target_: str = MISSING  # cg.train.selection: ValSelection | CrossValidation | CategoryCrossValidation
     folds: Optional[int] = None
     seed: Optional[int] = None
 
@@ -129,10 +129,13 @@ class SelectionSchema:
 
 @dataclass
 class LabelsSchema:
-    _target_: str = MISSING  # cg.train.labels: ReleasedLabels | HousekeepTop | HousekeepSoft
+    _target_: str = MISSING  # cg.train.labels: ReleasedLabels | HousekeepTop | HousekeepSoft | MixedLabels
     min_agreement: Optional[float] = None
+    housekeep_weight: Optional[float] = None
 
     def check(self) -> None:
+        if self.housekeep_weight is not None:
+            expect(0 <= self.housekeep_weight <= 1, "labels.housekeep_weight", self.housekeep_weight, "a fraction in [0, 1]")
         if self.min_agreement is not None:
             expect(0 < self.min_agreement <= 1, "labels.min_agreement", self.min_agreement, "null or a fraction in (0, 1]")
 

@@ -129,6 +129,20 @@ def image_keys() -> list[tuple[str, str, str, str]]:
     return [tuple(row) for row in raw]
 
 
+def object_categories() -> dict[str, str]:
+    """Object -> its coarse category (``apparel``, ``toy``, ...), from the rows of ``keys.json``; an object
+    with no IRONA image there (guitar) is absent. DataError if an object has two categories."""
+    known, category = set(objects()), {}
+    for group, name, _, _ in image_keys():
+        name = normalise_name(name)
+        if category.setdefault(name, group) != group:
+            raise DataError(f"{KEYS_FILE}: object {name!r} is in categories {category[name]!r} and {group!r}, expected one")
+    unknown = sorted(set(category) - known)
+    if unknown:
+        raise DataError(f"{KEYS_FILE}: objects {unknown[:5]} are not in {OBJECTS_FILE}")
+    return category
+
+
 def feature_file(rel_path: str) -> Path:
     """Verified cache path of a large per-image feature file (fetched on first use).
 

@@ -80,6 +80,17 @@ def norm_adam(params: list[Tensor], grads: list[Tensor], state: list[tuple[Tenso
         param.sub_(lr * m_hat / (v_hat.sqrt().view(shape) + eps))
 
 
+def _gradients(logits: Tensor, targets: Tensor, share: Tensor, projected: Tensor, delta: Tensor,
+               temperature: Tensor, pull: Tensor) -> tuple[Tensor, Tensor]:
+    """The gradients ``(delta (P, R, m), bias (P, R))`` of :func:`fit_table`'s loss, in closed form (autograd's
+    graph of this small product cost more than the product): the cross-entropy's gradient on the logits
+    ``(P, n, R)`` is ``share * (softmax * sum(targets) - targets)``; the logits are ``projected delta^T / T``
+    plus what does not move."""
+    on_logits = share[:, :, None] * (torch.softmax(logits, dim=2) * targets.sum(dim=1)[None, :, None] - targets[None])
+    on_delta = torch.matmul(on_logits.transpose(1, 2), projected) / temperature[:, None, None]  # (P, R, m)
+    return on_delta + 2 * pull[:, None, None] * delta, on_logits.sum(dim=1)
+
+
 def fit_table(x: Tensor, targets: Tensor, rooms: Tensor, weights: Tensor, temperature: Tensor, pull: Tensor,
               steps: int, lr: float, bias: bool = False) -> Table:
     """Fit P anchored tables by full-batch :func:`norm_adam` from ``W = W0`` (``delta = 0``, ``bias = 0``).
@@ -97,18 +108,15 @@ def fit_table(x: Tensor, targets: Tensor, rooms: Tensor, weights: Tensor, temper
     x = F.normalize(x.float(), dim=1)
     basis = span_basis(x)
     problems = len(weights)
-    delta = torch.zeros(problems, len(rooms), basis.shape[1], requires_grad=True)
-    offset = torch.zeros(problems, len(rooms), requires_grad=bias)
+    delta = torch.zeros(problems, len(rooms), basis.shape[1])
+    offset = torch.zeros(problems, len(rooms))
     params = [delta, offset] if bias else [delta]
     state = [(torch.zeros_like(p), torch.zeros(problems)) for p in params]
     share = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)  # (P, n)
     temperature, pull, targets = temperature.float(), pull.float(), targets.float()
     zero_shot, projected = _zero_shot(x, rooms), x @ basis  # constant through the fit
     for step in range(1, steps + 1):
-        log_p = torch.log_softmax(_logits(zero_shot, projected, delta, offset, temperature), dim=2)  # (P, n, R)
-        cross_entropy = -(log_p * targets[None]).sum(dim=2)  # (P, n)
-        loss = (share * cross_entropy).sum() + (pull * delta.pow(2).sum(dim=(1, 2))).sum()
-        grads = torch.autograd.grad(loss, params)
-        with torch.no_grad():
-            norm_adam(params, list(grads), state, step, lr)
-    return Table(rooms.float(), basis, delta.detach(), offset.detach(), temperature)
+        grads = _gradients(_logits(zero_shot, projected, delta, offset, temperature), targets, share, projected,
+                           delta, temperature, pull)
+        norm_adam(params, list(grads[:len(params)]), state, step, lr)
+    return Table(rooms.float(), basis, delta, offset, temperature)

@@ -52,8 +52,9 @@ class System:
 
 ALL = tuple(a for _, a in ARCHS + ENSEMBLES)
 ZERO_SHOT = System("zero-shot CLIP", {"method": "zero_shot"}, archs=ALL, nested=True)
-RECOMMENDED = System("anchored prototypes, recommended (`+experiment=ours_unseen`)",
-                     {"method": "prototypes", "experiment": "ours_unseen"}, "cv", ALL, nested=True, selects_inside=True)
+RECOMMENDED = System("anchored prototypes, mixed labels, recommended (`+experiment=ours_unseen`)",
+                     {"method": "prototypes", "experiment": "ours_unseen"}, "cv_category", ALL, nested=True,
+                     selects_inside=True)
 SYSTEMS = [
     ZERO_SHOT,
     System("CLIPGraphs as published (gcn)", {"method": "clipgraphs", "model": "gcn"}, nested=True),
@@ -64,6 +65,9 @@ SYSTEMS = [
                                             "experiment": "ours_room_nodes"}, selection, nested=selection == "cv")
       for selection in ("val", "cv")),
     System("anchored prototypes", {"method": "prototypes"}, "val", ALL),
+    System("anchored prototypes", {"method": "prototypes"}, "cv", nested=True),
+    System("anchored prototypes", {"method": "prototypes"}, "cv_category"),
+    System("anchored prototypes, mixed labels", {"method": "prototypes", "labels": "mixed"}, "cv"),
     RECOMMENDED,
     *(System(label, {"method": method}, selection, ALL if selection == "val" else System.archs,
              nested=selection == "cv")
@@ -84,7 +88,7 @@ def split_cell(runs: pd.DataFrame, defaults: dict, system: System, arch: str,
     """(finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds, the runs
     with the cell's choices that changed something else in its command's config: other configurations)."""
     wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}
-    if system.params.get("method") != "zero_shot":
+    if system.params.get("method") != "zero_shot" and not system.selects_inside:  # else its experiment file's
         wanted.setdefault("labels", "released")
         wanted["selection"] = system.selection
     if system.params.get("method") == "clipgraphs" and not system.experiment:

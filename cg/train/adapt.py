@@ -125,7 +125,7 @@ def prepare_adapter(cfg: DictConfig):
     """Read the features, plan the selection and ask for the labels it may see (before the run exists); the job
     selects, refits and evaluates ``cfg.method.adapter`` over the grid ``cfg.method.search``."""
     s = setup(cfg)
-    plan = instantiate(cfg.selection)(s.split, s.features.node_object)
+    plan = instantiate(cfg.selection)(s.split, s.features.node_object, s.features.objects)
     labelled = Labelled.of(s.features, s.object_room, plan.known, instantiate(cfg.labels))
     adapter = instantiate(cfg.method.adapter)
     grid = candidates(OmegaConf.to_container(cfg.method.search, resolve=True))

@@ -27,7 +27,7 @@ def check_methods(cfg: DictConfig) -> None:
         raise ConfigError(f"arch={cfg.arch.name} averages per-backbone fits, which {ADAPTER_METHODS} do; "
                          "a graph trains on one feature (arch=ensemble_concat)")
     if "labels" in cfg and not instantiate(cfg.labels).hard:
-        raise ConfigError("labels=housekeep_soft gives soft room scores, which " + ADAPTER_METHODS +
+        raise ConfigError("labels=housekeep_soft and labels=mixed give soft room scores, which " + ADAPTER_METHODS +
                          " fit; a graph needs one room per object (labels=housekeep_top or released)")
 
 

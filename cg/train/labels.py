@@ -3,6 +3,7 @@
 ``released``: the released ground truth (``all_obj_rel.npy``, what every metric scores against).
 ``housekeep_top``: the room of each object's best-scored receptacle in Housekeep's annotations (one room).
 ``housekeep_soft``: the annotations' positive soft room scores, normalised to a distribution.
+``mixed``: ``(1 - w)`` the released one-hot room plus ``w`` those soft scores.
 
 A source is asked for the labels of given objects only (a selection's known objects, never the test
 objects), and the Housekeep sources read only those objects' columns of the annotations. Test objects
@@ -63,11 +64,33 @@ class HousekeepSoft:
     hard = False
 
     def __call__(self, names: list[str], object_room: Tensor, n_rooms: int) -> Tensor:
-        ranks, recep_room = _annotations_of(names)
-        pos, _ = soft_scores(ranks, recep_room, n_rooms, self.min_agreement)
-        pos = torch.as_tensor(pos, dtype=torch.float32)
-        total = pos.sum(dim=1, keepdim=True)
-        if (total == 0).any():
-            missing = [names[i] for i in torch.nonzero(total[:, 0] == 0).flatten().tolist()]
-            raise ConfigError(f"labels=housekeep_soft: objects {missing[:5]} have no positive annotation")
-        return pos / total
+        return _soft_rooms(names, n_rooms, self.min_agreement, "housekeep_soft")
+
+
+def _soft_rooms(names: list[str], n_rooms: int, min_agreement: float | None, option: str) -> Tensor:
+    """``(len(names), R)`` positive soft room scores of the annotations, rows summing to 1; ``option`` names
+    the labels= option in the error for an object no annotator placed."""
+    ranks, recep_room = _annotations_of(names)
+    pos, _ = soft_scores(ranks, recep_room, n_rooms, min_agreement)
+    pos = torch.as_tensor(pos, dtype=torch.float32)
+    total = pos.sum(dim=1, keepdim=True)
+    if (total == 0).any():
+        missing = [names[i] for i in torch.nonzero(total[:, 0] == 0).flatten().tolist()]
+        raise ConfigError(f"labels={option}: objects {missing[:5]} have no positive annotation")
+    return pos / total
+
+
+@dataclass
+class MixedLabels:
+    """``(1 - housekeep_weight)`` the released one-hot room plus ``housekeep_weight`` the annotations' soft room
+    scores (:class:`HousekeepSoft`): for a weight below 0.5 the released room stays the most likely, and the
+    other rooms annotators chose get some of the mass."""
+
+    housekeep_weight: float = 0.25
+    min_agreement: float | None = None
+    hard = False
+
+    def __call__(self, names: list[str], object_room: Tensor, n_rooms: int) -> Tensor:
+        soft = _soft_rooms(names, n_rooms, self.min_agreement, "mixed")
+        released = ReleasedLabels()(names, object_room, n_rooms)
+        return (1 - self.housekeep_weight) * released + self.housekeep_weight * soft

@@ -135,7 +135,7 @@ def prepare_clipgraphs(cfg: DictConfig) -> Job:
     s = setup(cfg)
     check_network(cfg, len(s.features.room_names))
     tags = {**s.tags(), **annotation_agreement(s.features.objects, s.object_room)}
-    plan = instantiate(cfg.selection)(s.split, s.features.node_object)
+    plan = instantiate(cfg.selection)(s.split, s.features.node_object, s.features.objects)
     s = relabelled(s, plan.known, instantiate(cfg.labels))
     if plan.cv:  # the fold graphs are built in the run, in order; their K is checked now, drawing nothing
         for fitted in [*(f for f, _ in plan.rounds), plan.final]:

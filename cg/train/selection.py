@@ -3,12 +3,15 @@
 A selection turns the split into rounds of (objects fitted, objects scored) and the objects the chosen
 setting is finally fitted on. ``val``: one round, fit on the split's train objects and score its val
 objects; the final fit is that same fit (today's early stopping is this with epochs as the setting).
-``cv``: k seeded folds over the train and val objects together, then a refit on all of them. Test
-objects are never in a round: ``Split`` keeps them apart and no selection is given them.
+``cv``: k seeded folds over the train and val objects together, then a refit on all of them;
+``cv_category``: the same with whole categories held out per fold. A selection is called with the split,
+each node's object index and the objects' names. Test objects are never in a round: ``Split`` keeps them
+apart and no selection is given them.
 """
 from __future__ import annotations
 
 import itertools
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -16,6 +19,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from cg import data
 from cg.errors import ConfigError
 from cg.train.protocol import Split
 
@@ -45,9 +49,24 @@ def split_objects(split: Split, node_object: Tensor) -> dict[str, Tensor]:
 class ValSelection:
     """Fit on the train objects, score the val objects; the final fit is on the train objects."""
 
-    def __call__(self, split: Split, node_object: Tensor) -> Rounds:
-        objects = split_objects(split, node_object)
-        return Rounds([(objects["train"], objects["val"])], objects["train"], cv=False)
+    def __call__(self, split: Split, node_object: Tensor, objects: list[str] | None = None) -> Rounds:
+        parts = split_objects(split, node_object)
+        return Rounds([(parts["train"], parts["val"])], parts["train"], cv=False)
+
+
+def _known(split: Split, node_object: Tensor) -> Tensor:
+    objects = split_objects(split, node_object)
+    return torch.cat([objects["train"], objects["val"]]).sort().values
+
+
+def _check_folds(folds: int, available: int, what: str) -> None:
+    if not 2 <= folds <= available:
+        raise ConfigError(f"selection.folds={folds}: expected 2 <= folds <= {available} ({what})")
+
+
+def _rounds(known: Tensor, fold_of: Tensor, folds: int) -> Rounds:
+    """Fold f scores the ``known`` objects with ``fold_of == f`` and fits the rest; the final fit is on all."""
+    return Rounds([(known[fold_of != f], known[fold_of == f]) for f in range(folds)], known, cv=True)
 
 
 @dataclass
@@ -57,16 +76,39 @@ class CrossValidation:
     folds: int = 5
     seed: int = 0
 
-    def __call__(self, split: Split, node_object: Tensor) -> Rounds:
-        objects = split_objects(split, node_object)
-        known = torch.cat([objects["train"], objects["val"]]).sort().values
-        if not 2 <= self.folds <= len(known):
-            raise ConfigError(f"selection.folds={self.folds}: expected 2 <= folds <= {len(known)} (the train and val objects)")
+    def __call__(self, split: Split, node_object: Tensor, objects: list[str] | None = None) -> Rounds:
+        known = _known(split, node_object)
+        _check_folds(self.folds, len(known), "the train and val objects")
         order = torch.randperm(len(known), generator=torch.Generator().manual_seed(self.seed))
         fold_of = torch.empty(len(known), dtype=torch.long)
         fold_of[order] = torch.arange(len(known)) % self.folds
-        rounds = [(known[fold_of != f], known[fold_of == f]) for f in range(self.folds)]
-        return Rounds(rounds, known, cv=True)
+        return _rounds(known, fold_of, self.folds)
+
+
+@dataclass
+class CategoryCrossValidation:
+    """``cv`` whose folds hold out whole coarse categories (``cg.data.object_categories``), as Housekeep's split
+    holds out its test categories: a fold's objects share no category with the objects fitted. The
+    categories, in an order the seed shuffles, each go to the fold with the fewest objects so far; an object
+    with no category is a category of its own. ``objects``: the names of the object indices."""
+
+    folds: int = 5
+    seed: int = 0
+
+    def __call__(self, split: Split, node_object: Tensor, objects: list[str] | None = None) -> Rounds:
+        if objects is None:
+            raise ValueError("selection=cv_category needs the objects' names")
+        known = _known(split, node_object)
+        of = data.object_categories()
+        group = [of.get(objects[i], objects[i]) for i in known.tolist()]
+        names = sorted(set(group))
+        _check_folds(self.folds, len(names), "the categories of the train and val objects")
+        sizes, load, fold_of_group = Counter(group), [0] * self.folds, {}
+        for i in torch.randperm(len(names), generator=torch.Generator().manual_seed(self.seed)).tolist():
+            fold = int(np.argmin(load))
+            fold_of_group[names[i]] = fold
+            load[fold] += sizes[names[i]]
+        return _rounds(known, torch.tensor([fold_of_group[g] for g in group]), self.folds)
 
 
 def candidates(search: Mapping[str, object]) -> list[dict[str, float]]:

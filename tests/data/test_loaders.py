@@ -14,7 +14,9 @@ from cg.data import (
     feature_file,
     ground_truth,
     ground_truth_matrix,
+    housekeep_split,
     image_keys,
+    object_categories,
     objects,
     released_checkpoint,
     rooms,
@@ -60,6 +62,26 @@ def test_checkpoint_and_image_keys(data_env: Path) -> None:
     keys = image_keys()
     assert len(keys) == 2675 and keys[0] == ("apparel", "cloth", "test", "cloth_2")
     assert {key[1] for key in keys} <= set(objects())
+
+
+def test_object_categories_are_the_image_keys_and_partition_housekeeps_split(data_env: Path) -> None:
+    category = object_categories()
+    assert len(category) == 268 and "guitar" not in category and len(set(category.values())) == 19
+    assert category["cloth"] == "apparel"
+    # what selection=cv_category rests on: Housekeep's train, val and test objects share no category
+    parts = {part: {category[n] for n in names if n in category} for part, names in housekeep_split().items()}
+    assert not parts["train"] & parts["val"] and not parts["train"] & parts["test"] and not parts["val"] & parts["test"]
+
+
+@pytest.mark.parametrize("row, message", [
+    (["toy", "cloth", "test", "cloth_99"], "object 'cloth' is in categories 'apparel' and 'toy', expected one"),
+    (["toy", "flying_carpet", "test", "x"], r"objects \['flying_carpet'\] are not in clipgraphs/objects.txt"),
+], ids=["two-categories", "unknown-object"])
+def test_a_bad_category_row_is_named(data_env: Path, monkeypatch: pytest.MonkeyPatch, row, message) -> None:
+    keys = image_keys()
+    monkeypatch.setattr(loaders, "image_keys", lambda: [*keys, tuple(row)])
+    with pytest.raises(DataError, match=message):
+        object_categories()
 
 
 def test_feature_files_are_not_mirrored(data_env: Path) -> None:

@@ -54,16 +54,19 @@ def fill(client, exp):
     for seed, ap in enumerate(WISE_CV):
         log_run(client, exp, {**BASE, "method": "wise", "selection": "cv", "seed": str(seed)},
                 {"best_val_mAP": 0.7 + seed / 10}, (TEST, ap))
-        # plain prototypes with cv are not the recommended experiment: never in its row
+        # plain prototypes with cv are not the recommended experiment: their own row, never the recommended one
         log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)}, {}, (TEST, [0.0] * 6))
-        ours = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed),
+        ours = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv_category", "labels": "mixed", "seed": str(seed),
                                      "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
         log_confusion(client, ours, CONFUSION[seed])
     # the newest recommended run is a short debugging run: another configuration, in no number
-    debug = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0",
+    debug = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv_category", "labels": "mixed", "seed": "0",
                                   "experiment": "ours_unseen", "method.adapter.steps": "20"}, {"best_val_mAP": 0.99},
                     (TEST, [0.01] * 6))
     log_confusion(client, debug, [[0, 0, 9], [9, 0, 0], [0, 9, 0]])
+    # a run of the experiment as it was before (random folds, released labels): not the recipe's row
+    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "2", "experiment": "ours_unseen"},
+            {"best_val_mAP": 0.95}, (TEST, [0.02] * 6))
     # a val-selection run, and a run of another label source: neither may enter the cv cell
     log_run(client, exp, {**BASE, "method": "prototypes", "selection": "val", "seed": "0"}, {"best_val_mAP": 0.9},
             (TEST, [0.5] * 6))
@@ -78,7 +81,8 @@ def fill(client, exp):
         nested = {**BASE, "protocol.split.folds": "5", "protocol.split.fold": str(fold), "seed": "0"}
         log_run(client, exp, {**nested, "method": "zero_shot"}, {}, (objects, [NESTED_ZERO[o] for o in objects]),
                 tags=split_rooms([2, 2, 2], [0, 0, 0], [1, 1, fold % 4]))  # folds 0 and 4: the same rooms
-        log_run(client, exp, {**nested, "method": "prototypes", "selection": "cv", "experiment": "ours_unseen"}, {},
+        log_run(client, exp, {**nested, "method": "prototypes", "selection": "cv_category", "labels": "mixed", "experiment": "ours_unseen"},
+                {},
                 (objects, [NESTED_OURS[o] for o in objects]))
 
 
@@ -102,7 +106,7 @@ def section(page, title):
     return page.split(f"## {title}\n")[1].split("\n## ")[0]
 
 
-REC = "anchored prototypes, recommended (`+experiment=ours_unseen`)"
+REC = "anchored prototypes, mixed labels, recommended (`+experiment=ours_unseen`)"
 
 
 def cell(page, title, row, column="ViT-H/14"):
@@ -165,8 +169,8 @@ def test_a_missed_goal_says_by_how_much(empty_store, tmp_path):
     client = MlflowClient(new_store(empty_store, tmp_path / "mlflow.db"))
     exp = client.create_experiment("clipgraphs", artifact_location=(tmp_path / "artifacts").as_uri())
     log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, [0.5] * 6))
-    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "0", "experiment": "ours_unseen"},
-            {}, (TEST, [0.55] * 6))
+    log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv_category", "labels": "mixed", "seed": "0",
+                          "experiment": "ours_unseen"}, {}, (TEST, [0.55] * 6))
     main(["--out", str(tmp_path / "out"), "--tracking-uri", f"sqlite:///{tmp_path / 'mlflow.db'}"])
     goals = section((tmp_path / "out" / "unseen.md").read_text(), "Goals (recommended recipe)")
     assert "ViT-H/14, Housekeep's split: test mAP gain over zero-shot 0.050 against 0.10: missed by 0.050." in goals
@@ -184,7 +188,7 @@ def test_the_verdict_puts_both_protocols_side_by_side(page):
     house = np.mean(RECOMMENDED[0]) - np.mean(ZERO)
     nested = np.mean([NESTED_OURS[o] - NESTED_ZERO[o] for o in ALL])
     # 6 Housekeep test objects (one tie) cannot reach p < 0.05; the 10 nested objects do
-    assert (f"- {REC} (cv): gain over zero-shot on vit/rn50/convnext: Housekeep's split {house:+.3f}, "
+    assert (f"- {REC} (cv_category): gain over zero-shot on vit/rn50/convnext: Housekeep's split {house:+.3f}, "
             f"nested CV {nested:+.3f}; significant in both on 0 of 1 backbones.") in verdict
 
 
@@ -196,8 +200,10 @@ def test_the_annotations_agreement_with_the_truth_is_reported(page):
 
 def test_the_near_miss_is_an_other_configuration(page):
     others = section(page, "Other configurations")
-    assert (f"- {REC.replace('`', '')} (cv) / ViT-H/14, Housekeep's split: 1 run with the cell's choices ran another "
-            "configuration and is left out (the newest: `method.adapter.steps=20` (recipe: 300)).") in others
+    # the debugging run and the run of the experiment's former recipe: counted, the newest named
+    assert (f"- {REC.replace('`', '')} (cv_category) / ViT-H/14, Housekeep's split: 2 runs with the cell's choices ran "
+            "another configuration and are left out (the newest: `labels=released` (recipe: mixed), `selection=cv` "
+            "(recipe: cv_category)).") in others
     assert len([line for line in others.splitlines() if line.startswith("- ")]) == 1  # the recipe runs are not
 
 
@@ -241,7 +247,7 @@ def test_the_confusion_figure_sums_the_cells_own_seeds(store, page):
     assert total.loc[ROOMS, ROOMS].to_numpy().tolist() == expected.tolist()
     part = section(page, "Which rooms are confused (ViT-H/14, Housekeep's split)")
     assert "![top-1 room against the true room](unseen_confusion_vit.png)" in part
-    assert "zero-shot CLIP (n=1)" in part and "recommended (+experiment=ours_unseen) (cv) (n=2)" in part
+    assert "zero-shot CLIP (n=1)" in part and "recommended (+experiment=ours_unseen) (cv_category) (n=2)" in part
     image = store[0] / "out" / "unseen_confusion_vit.png"
     assert image.read_bytes().startswith(b"\x89PNG")
     assert image.read_bytes() == (store[0] / "again" / "unseen_confusion_vit.png").read_bytes()

@@ -17,14 +17,15 @@ CV_SWEEPS = sorted((ROOT / "sweeps").glob("*_cv.yaml"))
 
 def test_every_shipped_sweep_is_tested_here_or_with_the_t_and_k_sweeps():
     shipped = set((ROOT / "sweeps").glob("*.yaml"))
-    assert {p.stem for p in CV_SWEEPS} == {"prototypes_cv", "room_nodes_cv"}
+    assert {p.stem for p in CV_SWEEPS} == {"ours_unseen_cv", "prototypes_cv", "room_nodes_cv"}
     assert shipped == set(CV_SWEEPS) | set((ROOT / "sweeps").glob("temperature_k*.yaml"))
 
 
 @pytest.mark.parametrize("path", CV_SWEEPS, ids=[p.stem for p in CV_SWEEPS])
 def test_the_cv_sweeps_compose_at_every_bound(path):
     spec = load_spec(path)
-    assert spec.objective == "best_val_cv_mAP" and "selection=cv" in spec.overrides
+    assert spec.objective == "best_val_cv_mAP"
+    assert "selection=cv" in spec.overrides or "+experiment=ours_unseen" in spec.overrides  # cv_category inside
     check_space(spec, list(spec.overrides))
 
 
@@ -40,6 +41,20 @@ def test_a_cv_sweep_optimises_the_runs_cv_score(real_data, tracking_uri, options
         assert run.data.params["selection"] == "cv" and run.data.metrics["selection_candidates"] == 1
         assert float(run.data.params["method.search.pull"]) == pytest.approx(trial.params["method.search.pull"])
         assert trial.value == run.data.metrics["best_val_cv_mAP"] != run.data.metrics["test_mAP"]
+
+
+def test_the_unseen_sweep_searches_the_label_weight_under_category_folds(real_data, tracking_uri, options):
+    spec = dataclasses.replace(load_spec(ROOT / "sweeps" / "ours_unseen_cv.yaml"), n_trials=2)
+    options = dataclasses.replace(options, overrides=("arch=rn50", "method.adapter.steps=20"))
+    result = run_study(spec, options, out=lambda line: None)
+    _, trials = sweep_runs(tracking_uri, "ours_unseen_cv")
+    by_number = {int(r.data.tags["sweep.trial"]): r for r in trials}
+    assert len(by_number) == 2
+    for trial in result.study.trials:
+        run = by_number[trial.number]
+        assert (run.data.params["selection"], run.data.params["labels"]) == ("cv_category", "mixed")
+        assert float(run.data.params["labels.housekeep_weight"]) == pytest.approx(trial.params["labels.housekeep_weight"])
+        assert trial.value == run.data.metrics["best_val_cv_mAP"]
 
 
 def test_a_cv_sweep_refuses_a_run_selected_on_val(real_data, tracking_uri, options):

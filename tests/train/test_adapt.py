@@ -111,7 +111,8 @@ def test_ours_unseen_runs_as_a_user_types_it_on_any_outer_fold(real_data, tmp_pa
     mlflow.set_tracking_uri(uri)
     found = newest()
     params, metrics = found.data.params, found.data.metrics
-    assert params["experiment"] == "ours_unseen" and params["method"] == "prototypes" and params["selection"] == "cv"
+    assert params["experiment"] == "ours_unseen" and params["method"] == "prototypes"
+    assert params["selection"] == "cv_category" and params["labels"] == "mixed"
     assert (params["protocol.split.folds"], params["protocol.split.fold"], params["protocol.split.seed"]) == ("5", "2", "3")
     assert metrics["test_n_objects"] in (53, 54) and metrics["selection_rounds"] == 5
     tags = found.data.tags

@@ -9,7 +9,7 @@ import torch
 from cg import data
 from cg.errors import ConfigError
 from cg.graph.soft_scores import best_room, soft_scores
-from cg.train.labels import HousekeepSoft, HousekeepTop, ReleasedLabels
+from cg.train.labels import HousekeepSoft, HousekeepTop, MixedLabels, ReleasedLabels
 
 
 @pytest.fixture
@@ -44,7 +44,21 @@ def test_housekeep_labels_follow_the_annotations(asked):
     assert (torch.as_tensor(top) != room).float().mean() > 0.5
 
 
-@pytest.mark.parametrize("source", [HousekeepTop(), HousekeepSoft()], ids=["top", "soft"])
+@pytest.mark.parametrize("weight", [0.25, 1.0])
+def test_mixed_labels_are_the_released_room_softened_by_the_annotations(weight, asked):
+    names, room = asked
+    mixed = MixedLabels(housekeep_weight=weight)(names, room, 17)
+    soft = HousekeepSoft()(names, room, 17)
+    assert torch.allclose(mixed, (1 - weight) * torch.eye(17)[room] + weight * soft)
+    assert torch.allclose(mixed.sum(dim=1), torch.ones(len(names)))
+    if weight < 0.5:  # the released room stays the most likely ...
+        assert torch.equal(mixed.argmax(dim=1), room)
+    else:  # ... which the soft scores alone give up where the annotators disagree with the release
+        assert not torch.equal(mixed.argmax(dim=1), room)
+    assert torch.equal(MixedLabels(housekeep_weight=0.0)(names, room, 17), torch.eye(17)[room])
+
+
+@pytest.mark.parametrize("source", [HousekeepTop(), HousekeepSoft(), MixedLabels()], ids=["top", "soft", "mixed"])
 def test_housekeep_labels_read_only_the_objects_asked_for(source, asked, monkeypatch):
     names, room = asked
     before = source(names, room, 17)
@@ -59,8 +73,8 @@ def test_housekeep_labels_read_only_the_objects_asked_for(source, asked, monkeyp
     assert not torch.equal(source(names, room, 17), before)
 
 
-@pytest.mark.parametrize("source, option", [(HousekeepTop(), "housekeep_top"), (HousekeepSoft(), "housekeep_soft")],
-                         ids=["top", "soft"])
+@pytest.mark.parametrize("source, option", [(HousekeepTop(), "housekeep_top"), (HousekeepSoft(), "housekeep_soft"),
+                                            (MixedLabels(), "mixed")], ids=["top", "soft", "mixed"])
 def test_an_object_no_annotator_placed_anywhere_is_named(source, option, asked, monkeypatch):
     names, room = asked
     notes = data.housekeep_annotations()

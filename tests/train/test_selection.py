@@ -1,10 +1,17 @@
 """selection=val|cv rounds, the candidate grid, and the label sources (on the real annotations)."""
+import re
+
 import numpy as np
 import pytest
 import torch
 
 from cg.train.protocol import Split
-from cg.train.selection import CrossValidation, ValSelection, best, candidates, split_objects
+from cg import data
+from cg.errors import ConfigError
+from cg.features.sources import ReleasedText
+from cg.train.protocol import UnseenObjects
+from cg.train.selection import (CategoryCrossValidation, CrossValidation, ValSelection, best, candidates,
+                                split_objects)
 
 # twelve objects, two nodes each (as image features would have): objects 0-5 train, 6-8 val, 9-11 test
 NODE_OBJECT = torch.arange(12).repeat_interleave(2)
@@ -42,6 +49,44 @@ def test_cv_folds_follow_the_seed():
 def test_cv_needs_as_many_objects_as_folds():
     with pytest.raises(ValueError, match="selection.folds=10"):
         CrossValidation(folds=10)(SPLIT, NODE_OBJECT)
+
+
+@pytest.fixture(scope="module")
+def text_split(real_data):
+    features = ReleasedText("clip_RN50")()
+    return features, {"housekeep": UnseenObjects()(features), "fold": UnseenObjects(folds=5, fold=2, seed=0)(features)}
+
+
+@pytest.mark.parametrize("protocol", ["housekeep", "fold"])
+def test_category_folds_hold_out_whole_categories_and_never_a_test_object(protocol, text_split):
+    features, splits = text_split
+    split, category = splits[protocol], data.object_categories()
+    group = lambda objects: {category.get(features.objects[o], features.objects[o]) for o in objects.tolist()}
+    test = set(split_objects(split, features.node_object)["test"].tolist())
+    plan = CategoryCrossValidation(folds=5, seed=3)(split, features.node_object, features.objects)
+    assert len(plan.rounds) == 5 and plan.cv and not set(plan.known.tolist()) & test
+    scored = sorted(o for _, held in plan.rounds for o in held.tolist())
+    assert scored == plan.final.tolist() == plan.known.tolist()  # each train or val object held out once
+    assert len(scored) == len(features.objects) - len(test)
+    for fitted, held in plan.rounds:
+        assert len(held) and not group(fitted) & group(held)  # the reversed check (a shared category) would fail
+        assert sorted(fitted.tolist() + held.tolist()) == scored
+
+
+def test_category_folds_follow_the_seed_and_stay_near_balanced(text_split):
+    features, splits = text_split
+    held = lambda seed: [h.tolist() for _, h in CategoryCrossValidation(5, seed)(
+        splits["housekeep"], features.node_object, features.objects).rounds]
+    assert held(0) == held(0) and held(0) != held(1)
+    sizes = [len(h) for h in held(1)]
+    assert max(sizes) - min(sizes) <= 37  # at most the largest category (packaged_food) apart
+
+
+def test_category_folds_need_as_many_categories_as_folds(text_split):
+    features, splits = text_split  # Housekeep's train and val objects hold 10 categories
+    CategoryCrossValidation(folds=10)(splits["housekeep"], features.node_object, features.objects)
+    with pytest.raises(ConfigError, match=re.escape("selection.folds=11: expected 2 <= folds <= 10 (the categories")):
+        CategoryCrossValidation(folds=11)(splits["housekeep"], features.node_object, features.objects)
 
 
 def test_split_objects_are_the_objects_of_the_nodes():

@@ -36,9 +36,15 @@ CASES = {  # name: (overrides, selection)
     "cache-cv": (["method=cache", "selection=cv", "method.search.alpha=[0.0,5.0]", "method.search.beta=[1.0,5.0]"], "cv"),
     "room-nodes-cv": (["model=room_nodes", "selection=cv", "selection.folds=3", "train.epochs=4", "train.eval_every=2",
                        "train.lr=0.05"], "cv"),
+    "room-nodes-cv-category": (["model=room_nodes", "selection=cv_category", "selection.folds=3", "train.epochs=4",
+                                "train.eval_every=2", "train.lr=0.05"], "cv"),
     "room-nodes-val": (["model=room_nodes", "train.epochs=10", "train.eval_every=2", "train.lr=0.05"], "val"),
     "nested-fold-prototypes": (["method=prototypes", "selection=cv", "protocol.split.folds=5", "protocol.split.fold=3",
                                 "method.search.pull=[1.0,0.01]", "method.search.temperature=0.02", *QUICK], "cv"),
+    "ours-unseen": (["+experiment=ours_unseen", "method.search.pull=[1.0,0.01]", "method.search.temperature=0.02",
+                     *QUICK], "cv"),
+    "nested-fold-ours-unseen": (["+experiment=ours_unseen", "protocol.split.folds=5", "protocol.split.fold=1",
+                                 "method.search.pull=[1.0,0.01]", "method.search.temperature=0.02", *QUICK], "cv"),
 }
 
 
@@ -165,7 +171,7 @@ def same(a: dict, b: dict, keys) -> bool:
 
 
 @pytest.mark.parametrize("case", ["prototypes-cv", "prototypes-val-housekeep", "cache-cv", "room-nodes-cv",
-                                  "nested-fold-prototypes"])
+                                  "nested-fold-prototypes", "ours-unseen"])
 def test_garbage_test_objects_change_nothing_but_garbage_val_objects_do(case, real_data, tracking_uri, tmp_path,
                                                                         monkeypatch):
     overrides, _ = CASES[case]
