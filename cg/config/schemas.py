@@ -135,7 +135,8 @@ class LabelsSchema:
 
     def check(self) -> None:
         if self.housekeep_weight is not None:
-            expect(0 <= self.housekeep_weight <= 1, "labels.housekeep_weight", self.housekeep_weight, "a fraction in [0, 1]")
+            expect(0 <= self.housekeep_weight <= 1, "labels.housekeep_weight", self.housekeep_weight,
+                   "a fraction in [0, 1]")
         if self.min_agreement is not None:
             expect(0 < self.min_agreement <= 1, "labels.min_agreement", self.min_agreement, "null or a fraction in (0, 1]")
 

@@ -35,6 +35,6 @@ __all__ = [
     "EMBEDDING_NAMES", "SCORE_NAMES", "DataError", "GptPredictions", "HousekeepAnnotations", "HousekeepScores",
     "ManifestEntry", "feature_file", "fetch", "git_blob_sha1", "gpt3_predictions", "ground_truth",
     "ground_truth_matrix", "housekeep_annotations", "housekeep_scores", "housekeep_split", "image_keys",
-    "load_manifest", "load_pickled_npy", "object_categories", "objects", "parse_gpt_rankings", "released_checkpoint", "require",
-    "rooms", "text_embeddings", "verify",
+    "load_manifest", "load_pickled_npy", "object_categories", "objects", "parse_gpt_rankings", "released_checkpoint",
+    "require", "rooms", "text_embeddings", "verify",
 ]

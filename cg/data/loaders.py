@@ -136,7 +136,9 @@ def object_categories() -> dict[str, str]:
     for group, name, _, _ in image_keys():
         name = normalise_name(name)
         if category.setdefault(name, group) != group:
-            raise DataError(f"{KEYS_FILE}: object {name!r} is in categories {category[name]!r} and {group!r}, expected one")
+            raise DataError(
+                f"{KEYS_FILE}: object {name!r} is in categories {category[name]!r} and {group!r}, expected one"
+            )
     unknown = sorted(set(category) - known)
     if unknown:
         raise DataError(f"{KEYS_FILE}: objects {unknown[:5]} are not in {OBJECTS_FILE}")
