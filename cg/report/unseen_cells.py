@@ -27,7 +27,7 @@ class System:
     selection: str = "val"
     archs: tuple[str, ...] = tuple(a for _, a in ARCHS)  # the columns it is run for
     nested: bool = False  # run in the nested cross-validation too
-    selects_inside: bool = False  # its experiment file sets the selection (the command does not repeat it)
+    selects_inside: bool = False  # its experiment file sets the selection and labels (the command repeats neither)
 
     @property
     def experiment(self) -> str | None:
@@ -88,7 +88,7 @@ def split_cell(runs: pd.DataFrame, defaults: dict, system: System, arch: str,
     """(finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds, the runs
     with the cell's choices that changed something else in its command's config: other configurations)."""
     wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}
-    if system.params.get("method") != "zero_shot" and not system.selects_inside:  # else its experiment file's
+    if system.params.get("method") != "zero_shot" and not system.selects_inside:  # else the recipe checks them
         wanted.setdefault("labels", "released")
         wanted["selection"] = system.selection
     if system.params.get("method") == "clipgraphs" and not system.experiment:
