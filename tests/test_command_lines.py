@@ -31,3 +31,14 @@ def test_a_bad_command_line_is_one_line_and_exit_2(module, capsys):
 def test_from_a_fresh_interpreter(tmp_path):
     one_line_error(User(tmp_path).run("python -m cg.report --output x", expect=None),
                    "error: unrecognized arguments: --output x (see python -m cg.report --help)")
+
+
+def test_what_builds_no_graph_never_imports_pyg(tmp_path):
+    """PyG imports torch._dynamo (~2 s of every process that imports it): the commands' modules, a checked
+    zero-shot config and the adapters' setup leave it to the commands that build a graph."""
+    code = ("import sys, cg.run, cg.report.__main__, cg.predict, cg.rerun, cg.train.adapt; from cg.config import "
+            "compose, validate; validate(compose(['method=zero_shot'])); validate(compose(['method=prototypes'])); "
+            "print(sorted(m for m in sys.modules if m.startswith(('torch_geometric', 'torch._dynamo'))))")
+    assert User(tmp_path).run(f'python -c "{code}"').stdout.strip() == "[]"
+    graph = "import sys, cg.graph.build as b, torch; b.isolated(torch.ones(2, 3)); print('torch_geometric' in sys.modules)"
+    assert User(tmp_path).run(f'python -c "{graph}"').stdout.strip() == "True"  # the check sees an import

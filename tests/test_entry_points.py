@@ -137,9 +137,7 @@ def test_images_from_a_synthetic_tree_to_a_prediction(user):
     tree, arch = user.home / "irona", f"arch.model=local-dir:{tiny_clip_dir(user.home / 'tiny-clip')} arch.dim=32"
     user.run(f"python -m cg.features synth --out {tree} --objects 12 --images-per-object 6")
     extracted = user.run(f"python -m cg.features extract {arch} arch.pretrained=null images={tree}")
-    assert "images: 72 (72 encoded, 0 from the cache)" in extracted.stdout
-    again = user.run(f"python -m cg.features extract {arch} arch.pretrained=null images={tree}")
-    assert "images: 72 (0 encoded, 72 from the cache)" in again.stdout
+    assert "images: 72 (72 encoded, 0 from the cache)" in extracted.stdout  # a rerun's cache: test_features_cli
     common = f"protocol=seen features=images {arch} arch.pretrained=null images={tree} sampling.k=5"
     user.run(f"python -m cg.run -m method=zero_shot,clipgraphs {common}")  # Tables II, III
     user.run(f"python -m cg.run -m inference=text {common}")  # Table IV

@@ -5,11 +5,11 @@ import copy
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torch_geometric.data import Data
 
 from cg import data
 from cg.graph.adjacency import gcn_normalized_parts
@@ -18,6 +18,9 @@ from cg.graph.cliques import Clique
 from cg.graph.edges import (EdgeSpec, EdgeTable, build_edges_and_cliques, resolve_negative_weights, self_edges_only,
                             validate_weights)
 from cg.graph.soft_scores import soft_scores
+
+if TYPE_CHECKING:
+    from torch_geometric.data import Data
 
 
 def edge_spec(cfg: DictConfig) -> EdgeSpec:
@@ -52,6 +55,8 @@ def to_data(x: torch.Tensor, table: EdgeTable, add_self_loops: bool = False, gro
     adj = BlockAdjacency.from_csr(adj, groups, cliques={int(groups[c.members[0]]): d for c, d in zip(cliques, dense)})
     adj_x = adj @ x
     edges = {} if cliques else {"edge_index": edge_index, "edge_weight": table.weight, "edge_type": table.etype}
+    from torch_geometric.data import Data  # PyG imports torch._dynamo (~2 s): only commands that build a graph pay it
+
     return Data(x=x, **edges, adj=adj, adj_x=adj_x, adj_x_t=adj_x.t().contiguous())
 
 

@@ -9,15 +9,17 @@ their graphs keep large same-room cliques out of any edge list (``cg.graph.build
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import torch
 import torch.nn.functional as F
 from torch import nn
-from torch_geometric.data import Data
 
 from cg.model.gemm import float32_rows
 from cg.model.layers import Dropout, PrecomputedGCNConv
-from cg.model.neighbours import DenseGATConv, MeanSAGEConv, dense_edges, mean_operators
+
+if TYPE_CHECKING:
+    from torch_geometric.data import Data
 
 
 def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
@@ -125,9 +127,13 @@ class GATEncoder(_Stack):
         super().__init__(*args, **kwargs)
 
     def layer(self, in_dim, out_dim):
+        from cg.model.neighbours import DenseGATConv  # subclasses PyG's (PyG imports torch._dynamo, ~2 s)
+
         return DenseGATConv(in_dim, out_dim, heads=self.heads)
 
     def propagate(self, conv, x, data, rows=None):
+        from cg.model.neighbours import dense_edges
+
         edges = _of_graph(data, "gat_edges", lambda d: dense_edges(d.edge_index, d.edge_weight, d.num_nodes))
         return _pick(conv(x, edges), rows)
 
@@ -139,9 +145,13 @@ class SAGEEncoder(_Stack):
     needs_edge_list = True
 
     def layer(self, in_dim, out_dim):
+        from cg.model.neighbours import MeanSAGEConv  # subclasses PyG's (PyG imports torch._dynamo, ~2 s)
+
         return MeanSAGEConv(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
+        from cg.model.neighbours import mean_operators
+
         mean, mean_t, mean_x = _of_graph(data, "sage_mean", lambda d: mean_operators(d.edge_index, d.x))
         return _pick(conv(x, mean, mean_t, mean_x if x is data.x else None), rows)
 

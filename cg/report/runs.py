@@ -27,7 +27,10 @@ def load_runs(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES
     found = [f for f in found if not f.empty]
     if not found:
         return pd.DataFrame()
-    return pd.concat(found).sort_values(["start_time", "run_id"]).reset_index(drop=True)
+    runs = pd.concat(found).sort_values(["start_time", "run_id"]).reset_index(drop=True)
+    # numpy-backed: pandas' default Arrow strings gather column by column, and a report selects rows of
+    # hundreds of columns hundreds of times (a report of 20 runs took 15 s with them, 12 s without)
+    return runs.astype({c: object for c in runs.columns if pd.api.types.is_string_dtype(runs[c])})
 
 
 def unfinished(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES) -> dict[str, int]:

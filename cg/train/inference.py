@@ -1,11 +1,15 @@
 """Inference as in the paper: queries pass through the network alone (self edges only); rooms come from the graph."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
-from torch_geometric.data import Data
 
 from cg.evaluate.scores import cosine_scores, mean_by_object
 from cg.graph.build import KnowledgeGraph, isolated
+
+if TYPE_CHECKING:
+    from torch_geometric.data import Data
 
 
 @torch.no_grad()

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig
-from torch_geometric.data import Data
 
 from cg import data
 from cg.evaluate import metrics
@@ -29,6 +29,9 @@ from cg.train.inference import object_scores
 from cg.train.loop import check_sampler
 from cg.train.protocol import Split
 from cg.train.trainer import Trainer, make_graph, nodes_of
+
+if TYPE_CHECKING:
+    from torch_geometric.data import Data
 
 Job = Callable[[Tracker], Evaluation]  # what a method's prepare step returns: the work done inside the run
 
