@@ -22,6 +22,14 @@ if TYPE_CHECKING:
     from torch_geometric.data import Data
 
 
+def _neighbours():
+    """``cg.model.neighbours``, imported at GAT's or SAGE's first use: its layers subclass PyG's, and PyG imports
+    ``torch._dynamo`` (~2 s), which every other command would pay."""
+    from cg.model import neighbours
+
+    return neighbours
+
+
 def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
     return t if rows is None else t[rows]
 
@@ -127,14 +135,11 @@ class GATEncoder(_Stack):
         super().__init__(*args, **kwargs)
 
     def layer(self, in_dim, out_dim):
-        from cg.model.neighbours import DenseGATConv  # subclasses PyG's (PyG imports torch._dynamo, ~2 s)
-
-        return DenseGATConv(in_dim, out_dim, heads=self.heads)
+        return _neighbours().DenseGATConv(in_dim, out_dim, heads=self.heads)
 
     def propagate(self, conv, x, data, rows=None):
-        from cg.model.neighbours import dense_edges
-
-        edges = _of_graph(data, "gat_edges", lambda d: dense_edges(d.edge_index, d.edge_weight, d.num_nodes))
+        edges = _of_graph(data, "gat_edges",
+                          lambda d: _neighbours().dense_edges(d.edge_index, d.edge_weight, d.num_nodes))
         return _pick(conv(x, edges), rows)
 
 
@@ -145,14 +150,10 @@ class SAGEEncoder(_Stack):
     needs_edge_list = True
 
     def layer(self, in_dim, out_dim):
-        from cg.model.neighbours import MeanSAGEConv  # subclasses PyG's (PyG imports torch._dynamo, ~2 s)
-
-        return MeanSAGEConv(in_dim, out_dim)
+        return _neighbours().MeanSAGEConv(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
-        from cg.model.neighbours import mean_operators
-
-        mean, mean_t, mean_x = _of_graph(data, "sage_mean", lambda d: mean_operators(d.edge_index, d.x))
+        mean, mean_t, mean_x = _of_graph(data, "sage_mean", lambda d: _neighbours().mean_operators(d.edge_index, d.x))
         return _pick(conv(x, mean, mean_t, mean_x if x is data.x else None), rows)
 
 
