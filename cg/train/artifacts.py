@@ -7,17 +7,16 @@ import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
+from cg.evaluate.tsne import tsne
 from cg.tracking.mlflow_run import config_text
 from cg.train.inference import room_embeddings
 
 
-def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[str], n_objects: int, seed: int = 0):
+def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[str], n_objects: int):
     """2-D t-SNE of node embeddings ``(n, D)`` coloured by room ``(n,)``; the last rows are the rooms (stars)."""
     plt = _pyplot()
-    from sklearn.manifold import TSNE  # imported here: ~1.5 s that runs without t-SNE (a grid) never need
-
     perplexity = min(30.0, max(2.0, (len(embeddings) - 1) / 3))
-    points = TSNE(2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(embeddings.numpy())
+    points = tsne(embeddings, perplexity).numpy()
     figure, axes = plt.subplots(figsize=(8, 7))
     cmap = plt.get_cmap("tab20")
     for r, name in enumerate(room_names):

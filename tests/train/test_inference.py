@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 import torch
-from sklearn.manifold import TSNE
 
+from cg.evaluate.tsne import tsne
 from cg.features.sources import NodeFeatures
 from cg.graph.build import build_graph, isolated
 from cg.model.encoders import GCNEncoder
@@ -65,8 +65,7 @@ def test_the_tsne_figure_shows_every_node_once_coloured_by_room(setting):
     rooms = torch.cat([graph.node_room, torch.arange(3)])
     figure = tsne_figure(embeddings, rooms, names, n)
     axes = figure.axes[0]
-    expected = TSNE(2, perplexity=min(30.0, max(2.0, (n + 3 - 1) / 3)), random_state=0, init="pca").fit_transform(
-        embeddings.numpy())
+    expected = tsne(embeddings, perplexity=min(30.0, max(2.0, (n + 3 - 1) / 3))).numpy()
     objects, stars = axes.collections[0::2], axes.collections[1::2]
     for r in range(3):  # room r: its object nodes (small dots), then its room node (a large star)
         np.testing.assert_array_equal(objects[r].get_offsets(), expected[:n][graph.node_room.numpy() == r])

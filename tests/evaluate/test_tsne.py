@@ -1,0 +1,61 @@
+"""The torch t-SNE against its definition and against scikit-learn's exact t-SNE (the same schedule)."""
+import math
+
+import numpy as np
+import pytest
+import torch
+from sklearn.manifold import TSNE
+
+from cg.evaluate.tsne import affinities, conditional_affinities, kl_gradient, tsne
+
+
+def correlated(seed: int, n: int = 90, d: int = 48) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(n, d, generator=g) @ torch.randn(d, d, generator=g).tril()
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+@pytest.mark.parametrize("perplexity", [5.0, 30.0])
+def test_each_row_has_the_asked_perplexity_at_any_scale(scale, perplexity):
+    rows = conditional_affinities(correlated(0) * scale, perplexity)
+    entropy = -(rows * rows.clamp_min(1e-300).log()).sum(dim=1)
+    torch.testing.assert_close(entropy, torch.full((90,), math.log(perplexity), dtype=torch.float64))
+    assert rows.diagonal().abs().max() == 0 and torch.allclose(rows.sum(dim=1), torch.ones(90, dtype=torch.float64))
+
+
+def test_joint_probabilities_are_symmetric_and_sum_to_one():
+    p = affinities(correlated(1), 10.0)
+    torch.testing.assert_close(p, p.T)
+    assert abs(p.sum().item() - 1) < 1e-9 and p.diagonal().abs().max() == 0
+
+
+def test_the_gradient_is_the_kl_divergences():
+    p, y = affinities(correlated(2, n=20), 5.0), torch.randn(20, 2, dtype=torch.float64)
+    y.requires_grad_(True)
+    kl, gradient = kl_gradient(p, y)
+    kl.backward()
+    torch.testing.assert_close(gradient, y.grad)
+
+
+def test_it_reaches_scikit_learns_exact_divergence():
+    """t-SNE is chaotic (a thread count moves a layout's KL by ~10 %): compared over four data sets."""
+    ratios = []
+    for seed in range(1, 5):
+        x = correlated(seed)
+        p = affinities(x, 20.0)
+        reference = TSNE(2, perplexity=20.0, init="pca", method="exact", random_state=0).fit(x.numpy()).kl_divergence_
+        layout = tsne(x, 20.0).double()
+        ratios.append(kl_gradient(p, layout)[0].item() / reference)
+        assert kl_gradient(p, layout[torch.randperm(90)])[0].item() > 2 * reference  # it tells layouts apart
+    assert max(ratios) < 1.15 and np.mean(ratios) < 1.05, ratios
+
+
+def test_separated_clusters_stay_apart_and_the_layout_is_deterministic():
+    g = torch.Generator().manual_seed(3)
+    centres = torch.randn(4, 32, generator=g) * 4
+    x = torch.cat([c + torch.randn(25, 32, generator=g) for c in centres])
+    y = tsne(x, 15.0)
+    distances = torch.cdist(y, y).fill_diagonal_(math.inf)
+    labels = np.repeat(np.arange(4), 25)
+    assert (labels[distances.argmin(dim=1).numpy()] == labels).all()
+    assert torch.equal(y, tsne(x, 15.0)) and y.shape == (100, 2) and y.dtype == torch.float32
