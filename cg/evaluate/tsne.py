@@ -2,8 +2,8 @@
 
 The schedule is scikit-learn's ``TSNE(init="pca", method="exact", learning_rate="auto")``: PCA start scaled
 to a standard deviation of 1e-4, early exaggeration 12 for 250 steps at momentum 0.5, then momentum 0.8,
-per-coordinate gains (both reset between the two phases). At this size the whole ``(n, n)`` problem is a few small products a step, so 1000
-steps take a fraction of a second, less than importing scikit-learn does.
+per-coordinate gains (momentum and gains restart between the two phases). At this size the whole
+``(n, n)`` problem is a few small products a step: 1000 steps take less time than importing scikit-learn.
 """
 from __future__ import annotations
 
