@@ -7,7 +7,8 @@ a scratch store, and say which numbers came out the same.
     python -m cg.rerun --page unseen.md --threads 2 train.precision=bf16   # how far numbers move when...
 
 A run is rebuilt from its ``cg.command`` (the overrides it ran with) on this checkout's ``conf/``; a config
-naming a ``_target_`` that no option of ``conf/`` names is refused. ``--threads N`` and extra overrides change
+naming a ``_target_`` that no option of ``conf/`` names is refused, and so is one whose params differ from
+those the run logged (a recipe edited since: check out the run's commit to rerun it). ``--threads N`` and extra overrides change
 every rerun the same way, to measure how far numbers move. Prints one line per run (exact, or the largest
 |difference| and its metric), both machines and commits, and exits 1 when any number differs. Of ``--all`` or
 ``--page``, a run whose record no longer composes (or is refused) gets a ``refused`` line and the others go on;
@@ -60,7 +61,7 @@ def overrides_of(run: Run) -> list[str]:
 def recomposed(run: Run, into: str, allowed: frozenset[str], changes: tuple[str, ...] = ()) -> DictConfig:
     """``run``'s config (``hydra`` node included) composed again from its command on this checkout's ``conf/``,
     then ``changes``, into the store ``into``; ``ConfigError`` naming the run when its command is not a job's,
-    no longer composes, or names a foreign ``_target_``."""
+    no longer composes, names a foreign ``_target_``, or composes params other than the run logged."""
     overrides = [*overrides_of(run), *changes, f"tracking.uri={into}", "train.progress=false"]
     try:
         full = compose(overrides, with_hydra=True)
@@ -69,7 +70,24 @@ def recomposed(run: Run, into: str, allowed: frozenset[str], changes: tuple[str,
             raise
         raise ConfigError(f"run {run.info.run_id}: {one_line(error)}") from None
     check_targets(full, f"run {run.info.run_id}", allowed)
+    drifted = drift(run)
+    if drifted:
+        shown = "; ".join(f"{key}: {then!r} then, {now!r} now" for key, (then, now) in sorted(drifted.items())[:3])
+        more = f" and {len(drifted) - 3} more" if len(drifted) > 3 else ""
+        raise ConfigError(f"run {run.info.run_id}: its command composes another config on this checkout than it ran "
+                          f"({shown}{more}); expected the conf/ of its commit, "
+                          f"{run.data.tags.get('cg.commit', 'unknown')[:12]}")
     return full
+
+
+def drift(run: Run) -> dict[str, tuple[str, str]]:
+    """``{key: (logged, composed now)}`` of the params ``run`` logged that its command composes to another value
+    on this checkout's ``conf/`` (a recipe edited since): keys that cannot change a result aside (the report's
+    :class:`~cg.report.recipes.Recipe`), and keys it did not log (older runs log fewer)."""
+    from cg.report.recipes import recipe  # noqa: PLC0415 - pandas, only when something reruns
+
+    now = recipe(tuple(overrides_of(run))).params
+    return {key: (value, now[key]) for key, value in run.data.params.items() if key in now and value != now[key]}
 
 
 def prepared(run: Run, full: DictConfig) -> DictConfig:

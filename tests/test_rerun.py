@@ -21,20 +21,26 @@ def test_a_perturbed_run_is_found_and_the_others_reproduce(real_data, tmp_path):
     foreign = recorded(user, "python -m cg.run method=baseline encoder.source._target_=os.system")
     gone = recorded(user, "python -m cg.run method=baseline model=no_such_model")  # an option since removed
     not_a_job = recorded(user, "python -m cg.sweep sweeps/temperature_k.yaml")
+    # what +experiment=ours_unseen logged before its recipe moved to mixed labels: today's recipe is another run
+    stale = recorded(user, "python -m cg.run +experiment=ours_unseen arch=rn50",
+                     {"method": "prototypes", "labels": "released", "arch": "rn50"}, commit="c0ffee0123456789")
 
     done = user.run("python -m cg.rerun --all", expect=1)
     lines = {line.split()[2].rstrip(":"): line for line in done.stdout.splitlines() if line.startswith("[")}
     assert f"refused: run {foreign}: refused _target_='os.system'" in lines[foreign]  # the others still rerun
     assert "refused: " in lines[gone] and "no_such_model" in lines[gone]
     assert "refused: " in lines[not_a_job] and "is not a python -m cg.run job" in lines[not_a_job]
+    assert lines[stale].endswith(f"refused: run {stale}: its command composes another config on this checkout "
+                                 "than it ran (labels: 'released' then, 'mixed' now); expected the conf/ of its "
+                                 "commit, c0ffee012345")
     assert lines[perturbed].split(": ", 1)[1].startswith("DIFFERS: max |diff| 0.01 (test_mAP; 1 metrics)")
     for name in ("baseline·vit", "baseline·glove"):
         assert ": exact (" in lines[runs[name]]
         machine = lines[runs[name]].split("| machine ")[1].split(" | ")[0]
         assert " -> " not in machine  # the same machine on both sides, named once
-    assert done.stdout.strip().splitlines()[-1].startswith("2 of 3 runs reproduced exactly; 3 refused")
+    assert done.stdout.strip().splitlines()[-1].startswith("2 of 3 runs reproduced exactly; 4 refused")
     reruns = User(tmp_path / "outputs" / "rerun").runs()  # the scratch store, not the user's
-    assert len(reruns) == 3 and len(user.runs()) == 7
+    assert len(reruns) == 3 and len(user.runs()) == 8
 
     page = user.run("python -m cg.rerun --page baselines.md --sample 1 --seed 3")
     assert page.stdout.strip().splitlines()[-1].startswith("1 of 1 runs reproduced exactly")
@@ -58,10 +64,14 @@ def test_an_override_that_does_not_compose_is_one_line_before_any_rerun(real_dat
     assert not (tmp_path / "outputs" / "rerun").exists()
 
 
-def recorded(user: User, command: str) -> str:
-    """A finished job run recorded with ``command`` (as anyone who can write the store can), without running it."""
+def recorded(user: User, command: str, params: dict[str, str] | None = None, commit: str | None = None) -> str:
+    """A finished job run recorded with ``command`` and ``params`` (as anyone who can write the store can, or an
+    older checkout did), without running it."""
     client, experiment = open_store(user.uri, "clipgraphs")
-    run_id = client.create_run(experiment, tags={"cg.command": command, "cg.role": "job"}).info.run_id
+    tags = {"cg.command": command, "cg.role": "job", **({"cg.commit": commit} if commit else {})}
+    run_id = client.create_run(experiment, tags=tags).info.run_id
+    for key, value in (params or {}).items():
+        client.log_param(run_id, key, value)
     client.set_terminated(run_id, "FINISHED")
     return run_id
 
