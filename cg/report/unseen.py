@@ -9,7 +9,7 @@ from cg.report.confusions import confusions_png
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import bars_figure
-from cg.report.recipes import other_configurations
+from cg.report.recipes import other_configurations, recipe
 from cg.report.runs import mean_std
 from cg.report.split_rooms import section as split_rooms
 from cg.report.stats import RESAMPLES, SEED
@@ -96,18 +96,19 @@ def build(inputs: Inputs) -> Page:
 
 
 def intro() -> str:
+    weight = float(recipe(tuple(RECOMMENDED.overrides("vit").split())).params["labels.housekeep_weight"])
     return ("One node per object from the released CLIP text embeddings, rooms from room-name embeddings. Every "
             "method's settings are chosen without the test objects: `selection=val` on the split's val objects "
             "(early stopping for trained graphs), `selection=cv` by 5 seeded folds over the train and val objects, "
             "`selection=cv_category` by 5 folds that each hold out whole coarse categories (as Housekeep's split "
             "does: its train, val and test objects share no category), each then a refit on all of them. The labels "
-            "of the Housekeep-label rows (`mixed`: 0.75 the released room + 0.25 the soft scores) come from the "
-            "annotations of the train and val objects only; test objects are always scored on the released ground "
-            f"truth. The recommended recipe (`{RECOMMENDED.command('vit')}`): of the label weights 0, 0.25 and 0.5, "
-            "0.25 had the best category-held-out CV score on each backbone (train and val objects only); the test "
-            "numbers of those variants were read too while exploring them, so its choice is not blind. The rows "
-            "without mixed labels or category folds show what each change does. `·`: not run for that column by "
-            "design.\n")
+            f"of the Housekeep-label rows (`mixed`: {1 - weight:g} the released room + {weight:g} the soft scores, "
+            "the weight `labels.housekeep_weight` of the recommended recipe) come from the annotations of the train "
+            "and val objects only; test objects are always scored on the released ground truth. The recommended "
+            f"recipe (`{RECOMMENDED.command('vit')}`): of the label weights 0, 0.25 and 0.5, 0.25 had the best "
+            "category-held-out CV score on each backbone (train and val objects only); the test numbers of those "
+            "variants were read too while exploring them, so its choice is not blind. The rows without mixed "
+            "labels or category folds show what each change does. `·`: not run for that column by design.\n")
 
 
 def name(system: System) -> str:

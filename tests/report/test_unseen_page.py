@@ -1,11 +1,16 @@
 """The unseen page from a tiny MLflow store whose per-object APs the test chose: both protocols, both
 selections, the paired gains (recomputed with scipy) and the goals, read on the recommended recipe."""
+import functools
+import shutil
+
 import numpy as np
 import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 from scipy.stats import wilcoxon
 
+from cg.config import CONF, compose
+from cg.report import recipes, unseen
 from cg.report.__main__ import main
 from cg.report.confusions import summed
 from cg.report.defaults import paper_defaults
@@ -292,3 +297,20 @@ def test_the_splits_rooms_compare_the_selection_objects_with_the_test_objects(pa
     assert ("The two rooms with the most train and val objects (kitchen, bathroom) hold 100% of them and 50% of the "
             "test objects; the two with the most test objects (bedroom, bathroom) hold 83% of them and 20% of the "
             "train and val objects") in part
+
+
+def test_the_intro_states_the_recommended_recipes_label_weight(page, tmp_path):
+
+    weight = compose(["+experiment=ours_unseen"]).labels.housekeep_weight
+    assert f"(`mixed`: {1 - weight:g} the released room + {weight:g} the soft scores," in page
+    other = tmp_path / "conf"  # the same recipe with another weight: the page follows the config, not its prose
+    shutil.copytree(CONF, other)
+    (other / "labels" / "mixed.yaml").write_text((CONF / "labels" / "mixed.yaml").read_text().replace(
+        f"housekeep_weight: {weight}", "housekeep_weight: 0.4"))
+    recipes.recipe.cache_clear()
+    try:
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(recipes, "compose", functools.partial(compose, conf=other))
+            assert "(`mixed`: 0.6 the released room + 0.4 the soft scores," in unseen.intro()
+    finally:
+        recipes.recipe.cache_clear()
