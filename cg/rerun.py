@@ -8,11 +8,11 @@ a scratch store, and say which numbers came out the same.
 
 A run is rebuilt from its ``cg.command`` (the overrides it ran with) on this checkout's ``conf/``; a config
 naming a ``_target_`` that no option of ``conf/`` names is refused, and so is one whose params differ from
-those the run logged (a recipe edited since: check out the run's commit to rerun it). ``--threads N`` and extra overrides change
-every rerun the same way, to measure how far numbers move. Prints one line per run (exact, or the largest
-|difference| and its metric), both machines and commits, and exits 1 when any number differs. Of ``--all`` or
-``--page``, a run whose record no longer composes (or is refused) gets a ``refused`` line and the others go on;
-runs named by ``--run`` are all checked before the first reruns.
+those the run logged (a recipe edited since: check out the run's commit to rerun it). ``--threads N`` and
+extra overrides change every rerun the same way, to measure how far numbers move. Prints one line per run
+(exact, or the largest |difference| and its metric), both machines and commits, and exits 1 when any number
+differs. Of ``--all`` or ``--page``, a run whose record no longer composes (or is refused) gets a ``refused``
+line and the others go on; runs named by ``--run`` are all checked before the first reruns.
 """
 from __future__ import annotations
 
