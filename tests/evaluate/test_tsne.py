@@ -30,7 +30,8 @@ def test_joint_probabilities_are_symmetric_and_sum_to_one():
 
 
 def test_the_gradient_is_the_kl_divergences():
-    p, y = affinities(correlated(2, n=20), 5.0), torch.randn(20, 2, dtype=torch.float64)
+    p = affinities(correlated(2, n=20), 5.0)
+    y = torch.randn(20, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(2))
     y.requires_grad_(True)
     kl, gradient = kl_gradient(p, y)
     kl.backward()
@@ -46,7 +47,7 @@ def test_it_reaches_scikit_learns_exact_divergence():
         reference = TSNE(2, perplexity=20.0, init="pca", method="exact", random_state=0).fit(x.numpy()).kl_divergence_
         layout = tsne(x, 20.0).double()
         ratios.append(kl_gradient(p, layout)[0].item() / reference)
-        assert kl_gradient(p, layout[torch.randperm(90)])[0].item() > 2 * reference  # it tells layouts apart
+        assert kl_gradient(p, layout[torch.randperm(90, generator=torch.Generator().manual_seed(seed))])[0].item() > 2 * reference  # it tells layouts apart
     assert max(ratios) < 1.15 and np.mean(ratios) < 1.05, ratios
 
 
