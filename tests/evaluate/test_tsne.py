@@ -47,7 +47,8 @@ def test_it_reaches_scikit_learns_exact_divergence():
         reference = TSNE(2, perplexity=20.0, init="pca", method="exact", random_state=0).fit(x.numpy()).kl_divergence_
         layout = tsne(x, 20.0).double()
         ratios.append(kl_gradient(p, layout)[0].item() / reference)
-        assert kl_gradient(p, layout[torch.randperm(90, generator=torch.Generator().manual_seed(seed))])[0].item() > 2 * reference  # it tells layouts apart
+        scrambled = layout[torch.randperm(90, generator=torch.Generator().manual_seed(seed))]
+        assert kl_gradient(p, scrambled)[0].item() > 2 * reference  # the measure tells layouts apart
     assert max(ratios) < 1.15 and np.mean(ratios) < 1.05, ratios
 
 
