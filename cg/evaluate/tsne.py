@@ -58,7 +58,8 @@ def tsne(x: Tensor, perplexity: float = 30.0, steps: int = 1000) -> Tensor:
     centred = x.double() - x.double().mean(dim=0)
     u, s, _ = torch.linalg.svd(centred, full_matrices=False)
     y = u[:, :2] * s[:2]
-    y = y / y[:, 0].std(correction=0) * 1e-4
+    spread = y[:, 0].std(correction=0)
+    y = y / spread * 1e-4 if spread > 0 else y  # a collapsed model's nodes: all at one point
     learning_rate = max(len(x) / EXAGGERATION / 4, 50.0)
     y = _descend(p * EXAGGERATION, y, EXAGGERATED_STEPS, 0.5, learning_rate)
     return _descend(p, y, steps - EXAGGERATED_STEPS, 0.8, learning_rate).float()

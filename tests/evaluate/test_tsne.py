@@ -61,3 +61,9 @@ def test_separated_clusters_stay_apart_and_the_layout_is_deterministic():
     labels = np.repeat(np.arange(4), 25)
     assert (labels[distances.argmin(dim=1).numpy()] == labels).all()
     assert torch.equal(y, tsne(x, 15.0)) and y.shape == (100, 2) and y.dtype == torch.float32
+
+
+def test_identical_rows_give_finite_points():
+    """A collapsed model embeds every node alike: its figure shows them at one point, not NaN."""
+    y = tsne(torch.ones(12, 8), 3.0)
+    assert torch.isfinite(y).all() and y.shape == (12, 2)
