@@ -40,16 +40,25 @@ def affinities(x: Tensor, perplexity: float) -> Tensor:
     return ((conditional + conditional.T) / (2 * len(x))).clamp_min(1e-12).fill_diagonal_(0.0)
 
 
-def kl_gradient(p: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
-    """``KL(P || Q)`` and its gradient ``(n, 2)`` at the embedding ``y (n, 2)``, where ``Q`` is the
-    Student-t (one degree of freedom) similarity of ``y``'s rows, normalised over all pairs."""
+def _student_t(y: Tensor) -> tuple[Tensor, Tensor]:
+    """The Student-t (one degree of freedom) kernel ``(n, n)`` of ``y``'s rows, 0 on the diagonal, and ``Q``,
+    the kernel normalised over all pairs (at least 1e-12)."""
     kernel = 1.0 / (1.0 + torch.cdist(y, y).pow(2))
     kernel.fill_diagonal_(0.0)
-    q = (kernel / kernel.sum()).clamp_min(1e-12)
+    return kernel, (kernel / kernel.sum()).clamp_min(1e-12)
+
+
+def kl_divergence(p: Tensor, y: Tensor) -> Tensor:
+    """``KL(P || Q)`` of the joint probabilities ``p (n, n)`` and the Student-t ``Q`` of ``y (n, 2)``."""
+    _, q = _student_t(y)
+    return (p * (p.clamp_min(1e-12) / q).log()).sum()
+
+
+def kl_gradient(p: Tensor, y: Tensor) -> Tensor:
+    """The gradient ``(n, 2)`` of :func:`kl_divergence` at ``y``, in closed form."""
+    kernel, q = _student_t(y)
     weighted = (p - q) * kernel
-    gradient = 4.0 * (weighted.sum(dim=1, keepdim=True) * y - weighted @ y)
-    kl = (p * (p.clamp_min(1e-12) / q).log()).sum()
-    return kl, gradient
+    return 4.0 * (weighted.sum(dim=1, keepdim=True) * y - weighted @ y)
 
 
 def tsne(x: Tensor, perplexity: float = 30.0, steps: int = 1000) -> Tensor:
@@ -70,7 +79,7 @@ def _descend(p: Tensor, y: Tensor, steps: int, momentum: float, learning_rate: f
     grow while the gradient keeps its sign, shrink when it flips), both starting afresh."""
     update, gains = torch.zeros_like(y), torch.ones_like(y)
     for _ in range(steps):
-        _, gradient = kl_gradient(p, y)
+        gradient = kl_gradient(p, y)
         steady = (update * gradient) < 0  # the gradient still points the way the last step went
         gains = torch.where(steady, gains + 0.2, gains * 0.8).clamp_min(0.01)
         update = momentum * update - learning_rate * gains * gradient

@@ -6,7 +6,7 @@ import pytest
 import torch
 from sklearn.manifold import TSNE
 
-from cg.evaluate.tsne import affinities, conditional_affinities, kl_gradient, tsne
+from cg.evaluate.tsne import affinities, conditional_affinities, kl_divergence, kl_gradient, tsne
 
 
 def correlated(seed: int, n: int = 90, d: int = 48) -> torch.Tensor:
@@ -33,9 +33,8 @@ def test_the_gradient_is_the_kl_divergences():
     p = affinities(correlated(2, n=20), 5.0)
     y = torch.randn(20, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(2))
     y.requires_grad_(True)
-    kl, gradient = kl_gradient(p, y)
-    kl.backward()
-    torch.testing.assert_close(gradient, y.grad)
+    kl_divergence(p, y).backward()
+    torch.testing.assert_close(kl_gradient(p, y.detach()), y.grad)
 
 
 def test_it_reaches_scikit_learns_exact_divergence():
@@ -46,9 +45,9 @@ def test_it_reaches_scikit_learns_exact_divergence():
         p = affinities(x, 20.0)
         reference = TSNE(2, perplexity=20.0, init="pca", method="exact", random_state=0).fit(x.numpy()).kl_divergence_
         layout = tsne(x, 20.0).double()
-        ratios.append(kl_gradient(p, layout)[0].item() / reference)
+        ratios.append(kl_divergence(p, layout).item() / reference)
         scrambled = layout[torch.randperm(90, generator=torch.Generator().manual_seed(seed))]
-        assert kl_gradient(p, scrambled)[0].item() > 2 * reference  # the measure tells layouts apart
+        assert kl_divergence(p, scrambled).item() > 2 * reference  # the measure tells layouts apart
     assert max(ratios) < 1.15 and np.mean(ratios) < 1.05, ratios
 
 
