@@ -29,8 +29,9 @@ def load_runs(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES
         return pd.DataFrame()
     runs = pd.concat(found).sort_values(["start_time", "run_id"]).reset_index(drop=True)
     # numpy-backed: pandas' default Arrow strings gather column by column, and a report selects rows of
-    # hundreds of columns hundreds of times (a report of 20 runs took 15 s with them, 12 s without)
-    return runs.astype({c: object for c in runs.columns if pd.api.types.is_string_dtype(runs[c])})
+    # hundreds of columns hundreds of times (a report of 20 runs took 15 s with them, 12 s without); then
+    # copied into one block per dtype, as astype by column leaves hundreds (the main job's report: 59 -> 53 s)
+    return runs.astype({c: object for c in runs.columns if pd.api.types.is_string_dtype(runs[c])}).copy()
 
 
 def unfinished(tracking_uri: str, experiment: str, roles: tuple[str, ...] = ROLES) -> dict[str, int]:
