@@ -9,7 +9,7 @@ from cg.report.confusions import confusions_png
 from cg.report.markdown import fmt_seeds, signed, table
 from cg.report.page import Inputs, Page, used_runs
 from cg.report.plots import bars_figure
-from cg.report.recipes import other_configurations, recipe
+from cg.report.recipes import other_configurations
 from cg.report.runs import mean_std
 from cg.report.split_rooms import section as split_rooms
 from cg.report.stats import RESAMPLES, SEED
@@ -96,7 +96,7 @@ def build(inputs: Inputs) -> Page:
 
 
 def intro() -> str:
-    weight = float(recipe(tuple(RECOMMENDED.overrides("vit").split())).params["labels.housekeep_weight"])
+    weight = float(cell_recipe(RECOMMENDED, "vit", "None").params["labels.housekeep_weight"])
     return ("One node per object from the released CLIP text embeddings, rooms from room-name embeddings. Every "
             "method's settings are chosen without the test objects: `selection=val` on the split's val objects "
             "(early stopping for trained graphs), `selection=cv` by 5 seeded folds over the train and val objects, "
