@@ -28,10 +28,11 @@ from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
-from cg.config import check_targets, compose, project_targets, validate
+from cg.config import check_targets, compose, project_targets
+from cg.config.validation import validate
 from cg.errors import CommandLine, ConfigError, UserError, is_user_error, one_line, reported
 from cg.outputs import output_root
-from cg.tracking import RunContext
+from cg.tracking.mlflow_run import RunContext
 from cg.tracking.store import find_run, open_store
 
 PREFIX = ["python", "-m", "cg.run"]

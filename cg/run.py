@@ -17,11 +17,12 @@ from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
-from cg.config import CONF, validate
+from cg.config import CONF
+from cg.config.validation import validate
 from cg.config.values import check_output_folders
 from cg.errors import is_user_error, reported
 from cg.evaluate.results import Evaluation
-from cg.tracking import RunContext, Tracker, tracked_run
+from cg.tracking.mlflow_run import RunContext, Tracker, tracked_run
 from cg.tracking.callbacks import JOB_TAG, job_failed
 from cg.tracking.store import shown
 from cg.train.precision import precision_note

@@ -37,8 +37,18 @@ def test_what_builds_no_graph_never_imports_pyg(tmp_path):
     """PyG imports torch._dynamo (~2 s of every process that imports it): the commands' modules, a checked
     zero-shot config and the adapters' setup leave it to the commands that build a graph."""
     code = ("import sys, cg.run, cg.report.__main__, cg.predict, cg.rerun, cg.train.adapt; from cg.config import "
-            "compose, validate; validate(compose(['method=zero_shot'])); validate(compose(['method=prototypes'])); "
+            "compose; from cg.config.validation import validate; validate(compose(['method=zero_shot'])); validate(compose(['method=prototypes'])); "
             "print(sorted(m for m in sys.modules if m.startswith(('torch_geometric', 'torch._dynamo'))))")
     assert User(tmp_path).run(f'python -c "{code}"').stdout.strip() == "[]"
     graph = "import sys, cg.graph.build as b, torch; b.isolated(torch.ones(2, 3)); print('torch_geometric' in sys.modules)"
     assert User(tmp_path).run(f'python -c "{graph}"').stdout.strip() == "True"  # the check sees an import
+
+
+def test_the_report_never_imports_torch(tmp_path):
+    """It reads MLflow and composes configs only: torch would be ~2 s of every ``cg.report`` for nothing. The
+    tracking and sweep packages import nothing themselves, so the report's few names from them stay light."""
+    code = ("import sys, cg.report.__main__; from cg.config import compose; compose(['arch=rn50']); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'torch_geometric', 'open_clip')))")
+    assert User(tmp_path).run(f'python -c "{code}"').stdout.strip() == "[]"
+    assert User(tmp_path).run('python -c "import sys, cg.tracking.mlflow_run; print(\'torch\' in sys.modules)"'
+                              ).stdout.strip() == "True"  # the check sees an import

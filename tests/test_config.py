@@ -8,7 +8,8 @@ from hydra.errors import ConfigCompositionException
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from cg.config import ConfigError, validate
+from cg.config import ConfigError
+from cg.config.validation import validate
 from cg.graph.build import edge_spec
 from cg.train.loop import loss_function
 from tests.conftest import CONF, compose_config

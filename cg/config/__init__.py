@@ -1,35 +1,24 @@
-"""Checking a composed config before anything runs: every group against its schema (``cg.config.schemas``),
-every number finite, every path that must exist existing, and the classes that need no data built once.
+"""The project's configs: composing ``conf/`` as ``@hydra.main`` does, and what a config may name.
 
-Checks that need the data (K against the negatives a graph has, folds against its objects, the feature
-width against ``arch.dim``) run where the data is loaded, still before a run is created.
+Checking a composed config before anything runs is ``cg.config.validation`` (it builds classes, so it needs
+torch; the report, which only composes, does not import it).
 """
 from __future__ import annotations
 
-import math
-import re
-import typing
 from pathlib import Path
 
-import torch
 import yaml
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
-from hydra.errors import InstantiationException
 from hydra.initialize import get_gh_backup, restore_gh_from_backup
-from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
 
-from cg.config.schemas import Config
 from cg.errors import ConfigError
-from cg.train.checks import check_methods, check_network
 
-__all__ = ["CONF", "ConfigError", "check_targets", "compose", "default_choices", "project_targets", "validate"]
+__all__ = ["CONF", "ConfigError", "check_targets", "compose", "default_choices", "project_targets"]
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-_ARGUMENTS = re.compile(r"unexpected keyword argument|missing \d+ required")  # Python's binding errors of a call
 
 
 def compose(overrides: list[str], with_hydra: bool = False, conf: Path = CONF) -> DictConfig:
@@ -82,93 +71,3 @@ def check_targets(cfg: DictConfig, source: str, allowed: frozenset[str]) -> None
             stack.extend(node.values())
         elif isinstance(node, list):
             stack.extend(node)
-
-
-def validate(cfg: DictConfig) -> Config:
-    """The typed, range-checked config; raises ``ConfigError`` naming the first bad key and value."""
-    task = OmegaConf.masked_copy(cfg, [key for key in cfg if key != "hydra"])
-    try:
-        plain = OmegaConf.to_container(task, resolve=True, throw_on_missing=True)
-    except OmegaConfBaseException as error:
-        raise ConfigError(f"{_key(error)}: {_first_line(error)}") from None
-    _check_finite(plain, "")
-    try:
-        merged = OmegaConf.merge(OmegaConf.structured(Config), plain)
-    except OmegaConfBaseException as error:
-        raise ConfigError(_describe(error, plain)) from None
-    checked = OmegaConf.to_object(merged)
-    checked.check()
-    check_methods(cfg)
-    _build(cfg.protocol.split, "protocol.split")  # the split needs the features to run, not to be built
-    if OmegaConf.select(cfg, "model.net") is not None:  # meta: no memory, no initialisation, ~5 ms
-        check_network(cfg)
-        _build(cfg.model.net, "model.net", "meta")
-    return checked
-
-
-def _check_finite(node: object, key: str) -> None:
-    """NaN or infinity anywhere is a mistake (``train.lr=inf`` trains nothing, ``nan`` compares false)."""
-    if isinstance(node, dict):
-        for name, value in node.items():
-            _check_finite(value, f"{key}.{name}" if key else str(name))
-    elif isinstance(node, list):
-        for i, value in enumerate(node):
-            _check_finite(value, f"{key}[{i}]")
-    elif isinstance(node, float) and not math.isfinite(node):
-        raise ConfigError(f"{key}={node}: expected a finite number")
-
-
-def _build(node: DictConfig, key: str, device: str = "cpu") -> None:
-    """Build ``node`` on ``device`` for its class's own checks of its fields: the ``ValueError`` of a
-    constructor that refuses a value, or Python's refusal of a key it does not take, becomes the
-    ``ConfigError`` naming ``key``; any other error is a bug."""
-    try:
-        with torch.device(device):
-            instantiate(node)
-    except InstantiationException as error:
-        cause = error.__cause__
-        if isinstance(cause, ConfigError):
-            raise cause from None
-        if isinstance(cause, ValueError) or isinstance(cause, TypeError) and _ARGUMENTS.search(str(cause)):
-            message = _first_line(cause)
-            raise ConfigError(message if message.startswith(key) else f"{key}: {message}") from None
-        raise
-
-
-def _describe(error: OmegaConfBaseException, plain: dict) -> str:
-    """``key=value: expected <type>`` for a value of the wrong type, ``key: not a known key`` for a typo."""
-    key = _key(error)
-    expected = _expected_type(key)
-    if expected is None:
-        return f"{key}: not a key of this config group ({_first_line(error)})"
-    return f"{key}={_lookup(plain, key)!r}: expected {expected}"
-
-
-def _key(error: OmegaConfBaseException) -> str:
-    return str(getattr(error, "full_key", "") or getattr(error, "key", "") or "config")
-
-
-def _first_line(error: BaseException) -> str:
-    return str(error).strip().splitlines()[0]
-
-
-def _expected_type(key: str) -> str | None:
-    """The annotated type of ``key`` in ``Config`` in words, or None where the schema has no such key."""
-    schema: object = Config
-    for part in key.split("."):
-        hints = typing.get_type_hints(schema) if isinstance(schema, type) else {}
-        if part not in hints:
-            return None
-        schema = hints[part]
-    names = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
-    args = [a for a in typing.get_args(schema) if a is not type(None)]
-    if args and len(args) == 1 and args[0] in names:
-        return f"{names[args[0]]} or null"
-    return names.get(schema, str(schema).replace("typing.", ""))
-
-
-def _lookup(plain: dict, key: str) -> object:
-    node: object = plain
-    for part in key.split("."):
-        node = node.get(part) if isinstance(node, dict) else None
-    return node

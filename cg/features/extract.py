@@ -17,7 +17,8 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from tqdm import tqdm
 
-from cg.config import compose, validate
+from cg.config import compose
+from cg.config.validation import validate
 from cg.features.cache import FeatureCache
 from cg.features.encoders import ClipEncoder, EncoderSpec, load_encoder, weights_id
 from cg.features.errors import FeatureError

@@ -19,7 +19,7 @@ from optuna.trial import TrialState
 
 from cg.report.runs import latest_per
 from cg.sweep.spec import PRUNE_METRIC
-from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.liveness import STOPPED_TAG
 
 AXES = {"T": "params.loss.temperature", "K": "params.sampling.k"}
 PARENT = "tags.mlflow.parentRunId"

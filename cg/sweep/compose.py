@@ -9,7 +9,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
-from cg.config import compose, validate
+from cg.config import compose
+from cg.config.validation import validate
 from cg.errors import one_line
 from cg.sweep.spec import ParamSpec, SweepSpec, SweepSpecError
 

@@ -26,8 +26,8 @@ from sqlalchemy.exc import IntegrityError
 
 from cg.sweep.search import live_trials
 from cg.sweep.spec import SweepSpec
-from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags
-from cg.tracking.mlflow_run import STOPPED_TAG, Tracker, git_commit, run_tags
+from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, STOPPED_TAG, process_tags
+from cg.tracking.mlflow_run import Tracker, git_commit, run_tags
 from cg.tracking.store import open_store, shown
 
 PARENT_ATTR = "mlflow_parent_run_id"

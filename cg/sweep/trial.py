@@ -15,7 +15,7 @@ from cg.sweep.compose import compose_full, override, prepare_job
 from cg.sweep.parent import Tracking
 from cg.sweep.search import suggest
 from cg.sweep.spec import PRUNE_METRIC, SweepSpec
-from cg.tracking import RunContext, RunStopped
+from cg.tracking.mlflow_run import RunContext, RunStopped
 
 COUNTED = (TrialState.COMPLETE, TrialState.PRUNED)  # what --n-trials counts
 

@@ -1,4 +1,2 @@
-"""MLflow: the one place that opens, fills and closes runs."""
-from cg.tracking.mlflow_run import PARENT_RUN_ENV, RunContext, RunStopped, Tracker, tracked_run
-
-__all__ = ["PARENT_RUN_ENV", "RunContext", "RunStopped", "Tracker", "tracked_run"]
+"""MLflow: the one place that opens, fills and closes runs (``cg.tracking.mlflow_run``), and what the
+report reads back. The package imports nothing itself, so that the report never pays for torch."""

@@ -13,8 +13,8 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
-from cg.tracking.liveness import PROCESS_TAG, on_this_host, process_tags
-from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, STOPPED_TAG, git_commit, run_tags
+from cg.tracking.liveness import PROCESS_TAG, STOPPED_TAG, on_this_host, process_tags
+from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit, run_tags
 from cg.tracking.store import client_for, open_store, shown
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run

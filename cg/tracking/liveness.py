@@ -16,6 +16,7 @@ from mlflow.tracking import MlflowClient
 
 PROCESS_TAG = "cg.process"
 FAILURE_TAG = "cg.failure"  # why a run ended FAILED without raising (its process died)
+STOPPED_TAG = "cg.stopped"  # "interrupted" on a run the user stopped, which a pruned trial's KILLED is not
 
 
 def _boot_id() -> str:

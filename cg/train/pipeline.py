@@ -21,7 +21,7 @@ from cg.evaluate.scores import cosine_scores
 from cg.features.sources import NodeFeatures
 from cg.graph.build import isolated
 from cg.graph.soft_scores import agreement_with, best_room
-from cg.tracking import Tracker
+from cg.tracking.mlflow_run import Tracker
 from cg.train.artifacts import log_training_artifacts
 from cg.train.checks import check_network
 from cg.train.graph_cv import cross_validated

@@ -62,7 +62,8 @@ class GridSweeper(BasicSweeper):
                     self._check([*first[:i], item, *first[i + 1:]])
 
     def _check(self, overrides: list[str]) -> None:
-        from cg.config import ConfigError, validate  # heavy: Hydra imports every plugin module in every process
+        from cg.config import ConfigError
+        from cg.config.validation import validate  # heavy: Hydra imports every plugin module in every process
         from cg.errors import one_line
 
         try:

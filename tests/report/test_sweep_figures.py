@@ -18,7 +18,7 @@ from cg.report.plots_sweep import contour_axes, contour_png, history_png
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.sweep_study import optuna_study, pruned_runs, study_spec, swept
 from cg.report.sweeps import trials_of
-from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.liveness import STOPPED_TAG
 from tests.conftest import new_store
 from tests.report.pages_store import cells, log_run, parent
 

@@ -20,7 +20,7 @@ from mlflow.tracking import MlflowClient
 from optuna.storages import RDBStorage
 from optuna.trial import TrialState
 
-from cg.sweep import load_spec
+from cg.sweep.spec import load_spec
 from cg.sweep.parent import PARENT_ATTR, Tracking
 from cg.sweep.search import make_storage
 from cg.tracking.store import open_store

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from cg.sweep import SweepOptions
+from cg.sweep.study import SweepOptions
 from tests.conftest import ROOT
 
 TINY = """\

@@ -5,8 +5,9 @@ import dataclasses
 
 import pytest
 
-from cg.sweep import load_spec, run_study
 from cg.sweep.compose import check_space
+from cg.sweep.spec import load_spec
+from cg.sweep.study import run_study
 from cg.sweep.trial import SweepError
 from tests.conftest import ROOT
 from tests.sweep.conftest import sweep_runs

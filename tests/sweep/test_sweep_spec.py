@@ -7,11 +7,11 @@ import optuna
 import pytest
 from optuna.distributions import FloatDistribution, IntDistribution
 
-from cg.sweep import SweepSpecError, load_spec
 from cg.sweep.__main__ import main
 from cg.sweep.best import best_overrides, write_best
 from cg.sweep.compose import check_space
 from cg.sweep.parent import study_params
+from cg.sweep.spec import SweepSpecError, load_spec
 from cg.sweep.study import _Progress
 from tests.conftest import ROOT
 from tests.sweep.conftest import TINY
@@ -95,7 +95,7 @@ def test_a_file_that_conf_rejects_fails_before_any_trial(tmp_path, old, new, mes
 @pytest.mark.parametrize("name", ["o'clock", "../escape", "a b", ""])
 def test_a_study_name_is_a_plain_word(tiny_spec, tmp_path, name):
     """It names a folder, a config file and an MLflow search: a quote or a slash would reach all three."""
-    from cg.sweep import SweepOptions, run_study
+    from cg.sweep.study import SweepOptions, run_study
 
     with pytest.raises(SweepSpecError, match="study name .*: expected letters, digits"):
         run_study(load_spec(tiny_spec), SweepOptions(study_name=name or " ", directory=tmp_path / "study"))

@@ -12,13 +12,12 @@ from mlflow.tracking import MlflowClient
 from optuna.trial import TrialState
 
 import cg.sweep.study
-from cg.sweep import load_spec, run_study
 from cg.sweep.__main__ import main
 from cg.sweep.parent import Tracking
-from cg.sweep.study import _optimize, _Progress
+from cg.sweep.spec import load_spec
+from cg.sweep.study import _optimize, _Progress, run_study
 from cg.sweep.trial import Objective
-from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, process_tags
-from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.liveness import FAILURE_TAG, PROCESS_TAG, STOPPED_TAG, process_tags
 from cg.tracking.store import open_store
 from tests.cli import User, one_line_error
 from tests.conftest import compose_config

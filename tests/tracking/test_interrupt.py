@@ -18,8 +18,7 @@ import pytest
 from cg.errors import INTERRUPTED
 from cg.sweep.__main__ import QuietAfterCtrlC
 from cg.tracking.callbacks import ParentRunCallback
-from cg.tracking.liveness import PROCESS_TAG
-from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.liveness import PROCESS_TAG, STOPPED_TAG
 from cg.tracking.store import open_store
 from tests.cli import ROOT, User
 from tests.conftest import compose_config

@@ -7,8 +7,8 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from cg.run import run
-from cg.tracking import tracked_run
-from cg.tracking.mlflow_run import STOPPED_TAG
+from cg.tracking.liveness import STOPPED_TAG
+from cg.tracking.mlflow_run import tracked_run
 from cg.tracking.store import open_store
 from tests import reference
 from tests.conftest import compose_config
