@@ -12,8 +12,8 @@ from pathlib import Path
 
 import optuna
 
-from cg.sweep.spec import load_spec
 from cg.errors import CommandLine, reported
+from cg.sweep.spec import load_spec
 from cg.sweep.study import SweepOptions, run_study
 
 
