@@ -1,7 +1,7 @@
 """Typed schemas of every config group: what each key holds and the range it must lie in.
 
-``cg.config.validate`` merges the composed config into ``Config`` (a wrong type or an unknown key fails
-there, naming the key) and runs each ``check`` (a value out of range fails, naming key and value).
+``cg.config.validation.validate`` merges the composed config into ``Config`` (a wrong type or an unknown key
+fails there, naming the key) and runs each ``check`` (a value out of range fails, naming key and value).
 Groups whose options build different classes (``method.prepare``, ``model.net``, ``features.source``, ...)
 keep those nodes as mappings; what a class needs from them is checked when it is built.
 """

@@ -19,10 +19,10 @@ class GridSweeper(BasicSweeper):
     each job composes its config again where it runs. At ~0.15 s a composition, the 540 jobs of
     ``+ablation=full`` spent ~80 s of a 2-worker grid in that check, with the workers idle. This one
     composes the first job, then that job with each other value of each swept key in place (17 configs
-    for the full grid), and runs the schema check (``cg.config.validate``) on each: an unknown option or
-    key, a malformed value or one out of its range of any axis refuses the whole command before any job
-    runs, and before the multirun's MLflow parent run is opened (callbacks' ``on_jobs_checked``, after
-    the check). A failure that only a combination of values causes fails that job alone.
+    for the full grid), and runs the schema check (``cg.config.validation.validate``) on each: an unknown
+    option or key, a malformed value or one out of its range of any axis refuses the whole command before
+    any job runs, and before the multirun's MLflow parent run is opened (callbacks' ``on_jobs_checked``,
+    after the check). A failure that only a combination of values causes fails that job alone.
     """
 
     def sweep(self, arguments: list[str]) -> Any:
