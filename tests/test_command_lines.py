@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 
 import pytest
 
@@ -33,22 +34,26 @@ def test_from_a_fresh_interpreter(tmp_path):
                    "error: unrecognized arguments: --output x (see python -m cg.report --help)")
 
 
+def loaded(tmp_path, code: str, prefixes: tuple[str, ...]) -> list[str]:
+    """The modules starting with one of ``prefixes`` that a fresh interpreter holds after running ``code``."""
+    line = f"import json, sys; {code}; print(json.dumps(sorted(m for m in sys.modules if m.startswith({prefixes!r}))))"
+    return json.loads(User(tmp_path).run(f'python -c "{line}"').stdout)
+
+
 def test_what_builds_no_graph_never_imports_pyg(tmp_path):
     """PyG imports torch._dynamo (~2 s of every process that imports it): the commands' modules, a checked
     zero-shot config and the adapters' setup leave it to the commands that build a graph."""
-    code = ("import sys, cg.run, cg.report.__main__, cg.predict, cg.rerun, cg.train.adapt; from cg.config import "
-            "compose; from cg.config.validation import validate; validate(compose(['method=zero_shot'])); validate(compose(['method=prototypes'])); "
-            "print(sorted(m for m in sys.modules if m.startswith(('torch_geometric', 'torch._dynamo'))))")
-    assert User(tmp_path).run(f'python -c "{code}"').stdout.strip() == "[]"
-    graph = "import sys, cg.graph.build as b, torch; b.isolated(torch.ones(2, 3)); print('torch_geometric' in sys.modules)"
-    assert User(tmp_path).run(f'python -c "{graph}"').stdout.strip() == "True"  # the check sees an import
+    code = ("import cg.run, cg.report.__main__, cg.predict, cg.rerun, cg.train.adapt; from cg.config import compose; "
+            "from cg.config.validation import validate; validate(compose(['method=zero_shot'])); "
+            "validate(compose(['method=prototypes']))")
+    assert loaded(tmp_path, code, ("torch_geometric", "torch._dynamo")) == []
+    graph = "import cg.graph.build as b, torch; b.isolated(torch.ones(2, 3))"
+    assert "torch_geometric" in loaded(tmp_path, graph, ("torch_geometric",))  # the check sees an import
 
 
 def test_the_report_never_imports_torch(tmp_path):
     """It reads MLflow and composes configs only: torch would be ~2 s of every ``cg.report`` for nothing. The
     tracking and sweep packages import nothing themselves, so the report's few names from them stay light."""
-    code = ("import sys, cg.report.__main__; from cg.config import compose; compose(['arch=rn50']); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'torch_geometric', 'open_clip')))")
-    assert User(tmp_path).run(f'python -c "{code}"').stdout.strip() == "[]"
-    assert User(tmp_path).run('python -c "import sys, cg.tracking.mlflow_run; print(\'torch\' in sys.modules)"'
-                              ).stdout.strip() == "True"  # the check sees an import
+    code = "import cg.report.__main__; from cg.config import compose; compose(['arch=rn50'])"
+    assert loaded(tmp_path, code, ("torch", "open_clip")) == []  # torch_geometric too: "torch" prefixes it
+    assert "torch" in loaded(tmp_path, "import cg.tracking.mlflow_run", ("torch",))  # the check sees an import

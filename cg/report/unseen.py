@@ -13,8 +13,9 @@ from cg.report.recipes import other_configurations
 from cg.report.runs import mean_std
 from cg.report.split_rooms import section as split_rooms
 from cg.report.stats import RESAMPLES, SEED
-from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, FREE, RECOMMENDED, SYSTEMS, ZERO_SHOT, System, Versus,
-                                    cell_recipe, fold_stats, housekeep_runs, interval, nested_runs, split_cell, versus)
+from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, FREE, HOUSEKEEP, RECOMMENDED, SYSTEMS, ZERO_SHOT, System,
+                                    Versus, cell_recipe, fold_stats, housekeep_runs, interval, nested_runs, split_cell,
+                                    versus)
 
 COLUMNS = ARCHS + ENSEMBLES
 GOALS = {"gain": 0.10, "vit": 0.58, "nested_gain": 0.08}  # the issue's targets (test mAP)
@@ -96,7 +97,7 @@ def build(inputs: Inputs) -> Page:
 
 
 def intro() -> str:
-    weight = float(cell_recipe(RECOMMENDED, "vit", "None").params["labels.housekeep_weight"])
+    weight = float(cell_recipe(RECOMMENDED, "vit", HOUSEKEEP).params["labels.housekeep_weight"])
     return ("One node per object from the released CLIP text embeddings, rooms from room-name embeddings. Every "
             "method's settings are chosen without the test objects: `selection=val` on the split's val objects "
             "(early stopping for trained graphs), `selection=cv` by 5 seeded folds over the train and val objects, "
@@ -170,7 +171,7 @@ def confusion_section(drawn: list[str]) -> str:
 def left_out(inputs: Inputs, house: dict, nested: dict) -> str:
     """A list of the cells that left runs out for departing from the cell's command (other configurations)."""
     lines = []
-    for cells, folds, where in ((house, "None", "Housekeep's split"), (nested, FOLDS, "nested CV")):
+    for cells, folds, where in ((house, HOUSEKEEP, "Housekeep's split"), (nested, FOLDS, "nested CV")):
         for i, arch in cells:
             left = split_cell(inputs.runs, inputs.defaults, SYSTEMS[i], arch, folds)[1]
             said = other_configurations(left, cell_recipe(SYSTEMS[i], arch, folds), FREE)

@@ -15,6 +15,7 @@ ARCHS = [("ViT-H/14", "vit"), ("RN50", "rn50"), ("ConvNeXt-B", "convnext")]
 ENSEMBLES = [("ensemble: mean of scores", "ensemble_mean"), ("ensemble: concatenated", "ensemble_concat")]
 TEXT = {"protocol": "unseen", "features": "released_text"}
 FOLDS = 5  # the nested cross-validation's outer folds
+HOUSEKEEP = "None"  # protocol.split.folds as a run on Housekeep's split logs it
 FREE = ("protocol.split.fold", "protocol.split.seed")  # what names a nested run's slot, not its recipe
 
 
@@ -78,14 +79,14 @@ SYSTEMS = [
 
 
 def cell_recipe(system: System, arch: str, folds: object) -> Recipe:
-    """The recipe of the cell's command (Housekeep's split for ``folds="None"``, else the nested CV's)."""
+    """The recipe of the cell's command (Housekeep's split for ``folds=HOUSEKEEP``, else the nested CV's)."""
     nested = [f"protocol.split.folds={FOLDS}"] if folds == FOLDS else []
     return recipe((*system.overrides(arch).split(), *nested))
 
 
 def split_cell(runs: pd.DataFrame, defaults: dict, system: System, arch: str,
                folds: object) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(finished runs of ``system`` on ``arch`` under Housekeep's split (``folds="None"``) or k folds, the runs
+    """(finished runs of ``system`` on ``arch`` under Housekeep's split (``folds=HOUSEKEEP``) or k folds, the runs
     with the cell's choices that changed something else in its command's config: other configurations)."""
     wanted = {**TEXT, "arch": arch, "protocol.split.folds": folds, **system.params}
     if system.params.get("method") != "zero_shot" and not system.selects_inside:  # else the recipe checks them
@@ -103,7 +104,7 @@ def split_cell(runs: pd.DataFrame, defaults: dict, system: System, arch: str,
 
 def housekeep_runs(runs: pd.DataFrame, defaults: dict, system: System, arch: str) -> pd.DataFrame:
     """The newest run of each seed on Housekeep's object split."""
-    return per_seed(split_cell(runs, defaults, system, arch, "None")[0])
+    return per_seed(split_cell(runs, defaults, system, arch, HOUSEKEEP)[0])
 
 
 def nested_runs(runs: pd.DataFrame, defaults: dict, system: System, arch: str) -> pd.DataFrame:
