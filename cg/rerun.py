@@ -22,18 +22,18 @@ import random
 import shlex
 import sys
 from dataclasses import dataclass
-
-import torch
-from mlflow.entities import Run
-from mlflow.tracking import MlflowClient
-from omegaconf import DictConfig
+from typing import TYPE_CHECKING
 
 from cg.config import check_targets, compose, project_targets
-from cg.config.validation import validate
 from cg.errors import CommandLine, ConfigError, UserError, is_user_error, one_line, reported
 from cg.outputs import output_root
-from cg.tracking.mlflow_run import RunContext
-from cg.tracking.store import find_run, open_store
+
+# torch, MLflow and the job machinery (~4 s) are imported where a run is read or rerun, so that --help and a
+# bad argument answer at once
+if TYPE_CHECKING:
+    from mlflow.entities import Run
+    from mlflow.tracking import MlflowClient
+    from omegaconf import DictConfig
 
 PREFIX = ["python", "-m", "cg.run"]
 RERUN_TAG = "cg.rerun_of"  # on a rerun: the id of the run it repeats
@@ -94,7 +94,8 @@ def drift(run: Run) -> dict[str, tuple[str, str]]:
 def prepared(run: Run, full: DictConfig) -> DictConfig:
     """The task config of ``full`` (``run``'s ``recomposed`` config) in its own output folder, with Hydra's
     state set as the job sees it; ``ConfigError`` when a value is out of today's range."""
-    from cg.sweep.compose import prepare_job  # noqa: PLC0415 - the job machinery, only when something reruns
+    from cg.config.validation import validate  # noqa: PLC0415 - the job machinery, only when something reruns
+    from cg.sweep.compose import prepare_job  # noqa: PLC0415
 
     task = prepare_job(full, output_root() / "rerun" / run.info.run_id, 0)
     validate(task)
@@ -103,7 +104,11 @@ def prepared(run: Run, full: DictConfig) -> DictConfig:
 
 def rerun(run: Run, task: DictConfig, threads: int | None = None) -> Run:
     """Run ``run`` again as ``task`` (``prepared``) with its thread count (or ``threads``); returns the new run."""
+    import torch  # noqa: PLC0415
+    from mlflow.tracking import MlflowClient  # noqa: PLC0415
+
     from cg.run import run as run_job  # noqa: PLC0415
+    from cg.tracking.mlflow_run import RunContext  # noqa: PLC0415
 
     before = torch.get_num_threads()
     torch.set_num_threads(threads or int(run.data.tags.get("cg.threads", before)))
@@ -125,6 +130,8 @@ def compare(original: Run, again: Run) -> Comparison:
 
 
 def chosen_runs(client: MlflowClient, experiment_id: str, args: argparse.Namespace) -> list[Run]:
+    from cg.tracking.store import find_run  # noqa: PLC0415
+
     if args.run:
         return [find_run(client, run_id, args.tracking_uri) for run_id in args.run]
     if args.page:
@@ -171,6 +178,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, help="torch threads of every rerun (default: each run's own)")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every rerun")
     args = parser.parse_intermixed_args(argv)
+    from cg.tracking.store import open_store  # noqa: PLC0415 - MLflow, once the arguments are read
+
     with reported():
         for option, value in (("--sample", args.sample), ("--threads", args.threads)):
             if value is not None and value < 1:

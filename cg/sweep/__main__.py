@@ -10,11 +10,7 @@ import logging
 import sys
 from pathlib import Path
 
-import optuna
-
 from cg.errors import CommandLine, reported
-from cg.sweep.spec import load_spec
-from cg.sweep.study import SweepOptions, run_study
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -48,6 +44,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.n_trials is not None and args.n_trials < 0:
         print(f"error: --n-trials {args.n_trials}: expected >= 0", file=sys.stderr)
         return 2
+    # imported after the arguments: the study's modules load torch, MLflow and Hydra (~4 s), which --help
+    # and a bad argument do not need
+    import optuna
+
+    from cg.sweep.spec import load_spec
+    from cg.sweep.study import SweepOptions, run_study
+
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # one progress line per trial is printed instead
     options = SweepOptions(args.n_trials, args.storage, args.study_name, tuple(args.overrides), args.dir, args.export)
     optuna_log, quiet = logging.getLogger("optuna.study._optimize"), QuietAfterCtrlC()
