@@ -32,13 +32,14 @@ from pathlib import Path
 CONF = Path(__file__).resolve().parents[1] / "conf"
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # as joblib caps each of 2 workers on 2 cores
 
+TASK = "task: cg.run.run"
 # (depth, label, module, attribute): the attribute is wrapped where callers look it up
 PHASES = [
     (0, "compose the job's config (Hydra; the sweeper's check and the launcher's)", "hydra._internal.config_loader_impl",
      "ConfigLoaderImpl.load_sweep_config"),
     (0, "run_job (Hydra: .hydra/ files, logging, the task)", "hydra._internal.core_plugins.basic_launcher", "run_job"),
-    (1, "task: cg.run.run", "cg.run", "run"),
-    (2, "validate the config", "cg.run", "validate"),
+    (1, TASK, "cg.run", "run"),
+    (2, "validate the config", "cg.config.validation", "validate"),
     (2, "MLflow: open the store", "cg.tracking.mlflow_run", "open_store"),
     (2, "MLflow: git commit (subprocess; a multirun's jobs take the parent's)", "cg.tracking.mlflow_run", "git_commit"),
     (2, "MLflow: create the run", "mlflow.tracking.client", "MlflowClient.create_run"),
@@ -85,26 +86,32 @@ def multirun(overrides: Sequence[str], out: Path) -> None:
 
 
 def timed_phases() -> dict[str, list[float]]:
-    """Wrap every phase's function so each call adds its seconds to the returned dict."""
+    """Wrap every phase's function so each call adds its seconds to the returned dict. A phase under the task
+    (depth >= 2) counts only calls made inside a task: the sweeper validates each swept value and the
+    parent run is created and ended by the same functions, outside every job."""
     seconds: dict[str, list[float]] = defaultdict(list)
-    for _, label, module_name, attribute in PHASES:
+    tasks = [0]  # how many task calls are running
+    for depth, label, module_name, attribute in PHASES:
         owner = importlib.import_module(module_name)
         *path, name = attribute.split(".")
         for part in path:
             owner = getattr(owner, part)
         seconds[label] = []
-        setattr(owner, name, _timer(getattr(owner, name), seconds[label]))
+        setattr(owner, name, _timer(getattr(owner, name), seconds[label], tasks, label == TASK, depth >= 2))
     return seconds
 
 
-def _timer(fn, record: list[float]):
+def _timer(fn, record: list[float], tasks: list[int], is_task: bool, in_tasks_only: bool):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        start = time.perf_counter()
+        counted, start = not in_tasks_only or tasks[0] > 0, time.perf_counter()
+        tasks[0] += is_task
         try:
             return fn(*args, **kwargs)
         finally:
-            record.append(time.perf_counter() - start)
+            tasks[0] -= is_task
+            if counted:
+                record.append(time.perf_counter() - start)
     return wrapper
 
 
@@ -165,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         else:
             multirun(args.overrides, Path(tmp) / "grid")
         wall = time.perf_counter() - start
-        jobs = len(seconds["task: cg.run.run"])
+        jobs = len(seconds[TASK])
         print(f"{jobs} jobs in {wall:.1f} s, {wall / jobs:.3f} s/job, load average before {load[0]:.2f} "
               f"{load[1]:.2f} {load[2]:.2f}, after {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
               f"{' (under cProfile: Python-heavy phases inflated)' if profiler else ''}")

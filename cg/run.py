@@ -10,6 +10,7 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -18,14 +19,14 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from cg.config import CONF
-from cg.config.validation import validate
 from cg.config.values import check_output_folders
 from cg.errors import is_user_error, reported
-from cg.evaluate.results import Evaluation
-from cg.tracking.mlflow_run import RunContext, Tracker, tracked_run
-from cg.tracking.callbacks import JOB_TAG, job_failed
-from cg.tracking.store import shown
-from cg.train.precision import precision_note
+
+# torch, pandas and MLflow (~3.5 s) are imported once a job runs, so that --help and a bad override answer
+# without them
+if TYPE_CHECKING:
+    from cg.evaluate.results import Evaluation
+    from cg.tracking.mlflow_run import RunContext, Tracker
 
 log = logging.getLogger("cg.run")  # not __main__ under python -m
 
@@ -50,6 +51,11 @@ def log_evaluation(tracker: Tracker, evaluation: Evaluation, figures: bool = Tru
 def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (reported, never selected on:
     ``cg.sweep`` optimises ``best_val_mAP``, seen through ``context.on_metrics``)."""
+    from cg.config.validation import validate  # noqa: PLC0415
+    from cg.tracking.callbacks import JOB_TAG  # noqa: PLC0415
+    from cg.tracking.mlflow_run import RunContext, tracked_run  # noqa: PLC0415
+    from cg.train.precision import precision_note  # noqa: PLC0415
+
     validate(cfg)
     if note := precision_note(cfg.train.precision):
         log.warning(note)
@@ -71,6 +77,8 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
 def result_line(tracker: Tracker, metrics: dict[str, float], uri: str) -> str:
     """What a finished job says: its run, its test numbers, and where to look (the run's page in the UI; the
     query keeps MLflow 3 from opening a training run in its GenAI view)."""
+    from cg.tracking.store import shown  # noqa: PLC0415
+
     hits = "/".join(f"{metrics[f'hit{k}']:.3f}" for k in (1, 3, 5))
     return (f"run {tracker.name} {tracker.run_id}: test mAP {metrics['mAP']:.4f}, Hit@1/3/5 {hits} "
             f"({int(metrics['n_objects'])} objects); mlflow ui --backend-store-uri {shown(uri)}, then "
@@ -89,6 +97,8 @@ def main(cfg: DictConfig) -> float | None:
     except Exception as error:
         if not is_user_error(error):
             raise
+        from cg.tracking.callbacks import job_failed  # noqa: PLC0415
+
         job_failed(HydraConfig.get(), cfg.tracking, error)
         return None
 

@@ -59,10 +59,10 @@ def test_the_report_never_imports_torch(tmp_path):
     assert "torch" in loaded(tmp_path, "import cg.tracking.mlflow_run", ("torch",))  # the check sees an import
 
 
-@pytest.mark.parametrize("module", ["cg.sweep.__main__", "cg.rerun"])
+@pytest.mark.parametrize("module", ["cg.run", "cg.sweep.__main__", "cg.rerun"])
 def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp_path):
-    """``python -m cg.sweep --help`` (or ``cg.rerun``'s) and a bad argument answer in a fraction of a second:
-    the modules that sweep or rerun (torch, MLflow, Optuna: ~4 s) are imported once the arguments are read."""
-    heavy = ("torch", "mlflow", "optuna")
+    """``--help`` and a bad argument or override answer in a second or two: the modules that run, sweep or
+    rerun a job (torch, pandas, MLflow, Optuna: ~4 s) are imported once the command line is read."""
+    heavy = ("torch", "pandas", "mlflow", "optuna")
     assert loaded(tmp_path, f"import {module}", heavy) == []
     assert "mlflow" in loaded(tmp_path, "import cg.sweep.study", heavy)  # the check sees an import
