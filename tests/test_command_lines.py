@@ -21,7 +21,7 @@ COMMANDS = {  # each command's parser, a mistyped option, and what argparse says
 @pytest.mark.parametrize("module", sorted(COMMANDS))
 def test_a_bad_command_line_is_one_line_and_exit_2(module, capsys):
     argv, message = COMMANDS[module]
-    main = importlib.import_module(module if module in ("cg.rerun", "cg.predict") else f"{module}.__main__").main
+    main = importlib.import_module(module if module == "cg.predict" else f"{module}.__main__").main
     with pytest.raises(SystemExit) as stopped:
         main(argv)
     assert stopped.value.code == 2
@@ -43,7 +43,7 @@ def loaded(tmp_path, code: str, prefixes: tuple[str, ...]) -> list[str]:
 def test_what_builds_no_graph_never_imports_pyg(tmp_path):
     """PyG imports torch._dynamo (~2 s of every process that imports it): the commands' modules, a checked
     zero-shot config and the adapters' setup leave it to the commands that build a graph."""
-    code = ("import cg.run, cg.report.__main__, cg.predict, cg.rerun, cg.train.adapt; from cg.config import compose; "
+    code = ("import cg.run, cg.report.__main__, cg.predict, cg.rerun.reruns, cg.train.adapt; from cg.config import compose; "
             "from cg.config.validation import validate; validate(compose(['method=zero_shot'])); "
             "validate(compose(['method=prototypes']))")
     assert loaded(tmp_path, code, ("torch_geometric", "torch._dynamo")) == []
@@ -59,7 +59,7 @@ def test_the_report_never_imports_torch(tmp_path):
     assert "torch" in loaded(tmp_path, "import cg.tracking.mlflow_run", ("torch",))  # the check sees an import
 
 
-@pytest.mark.parametrize("module", ["cg.run", "cg.sweep.__main__", "cg.rerun"])
+@pytest.mark.parametrize("module", ["cg.run", "cg.sweep.__main__", "cg.rerun.__main__"])
 def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp_path):
     """``--help`` and a bad argument or override answer in a second or two: the modules that run, sweep or
     rerun a job (torch, pandas, MLflow, Optuna: ~4 s) are imported once the command line is read."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 from mlflow.tracking import MlflowClient
 
-from cg.rerun import main
+from cg.rerun.__main__ import main
 from cg.tracking.store import open_store
 from tests.cli import User, one_line_error
 

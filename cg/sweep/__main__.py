@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.n_trials is not None and args.n_trials < 0:
         print(f"error: --n-trials {args.n_trials}: expected >= 0", file=sys.stderr)
         return 2
-    # imported after the arguments: the study's modules load torch, MLflow and Hydra (~4 s), which --help
+    # imported after the arguments: the study's modules load torch, MLflow and Optuna (~4 s), which --help
     # and a bad argument do not need
     import optuna
 

@@ -1,39 +1,27 @@
-"""``python -m cg.rerun``: rerun finished runs of a store, each with its own command, seed and thread count, into
-a scratch store, and say which numbers came out the same.
-
-    python -m cg.rerun --page unseen.md            # the runs a report page is built from
-    python -m cg.rerun --run RUN_ID [--run ...]    # given runs
-    python -m cg.rerun --all --sample 10           # 10 of the store's job runs, drawn with --seed
-    python -m cg.rerun --page unseen.md --threads 2 train.precision=bf16   # how far numbers move when...
-
-A run is rebuilt from its ``cg.command`` (the overrides it ran with) on this checkout's ``conf/``; a config
-naming a ``_target_`` that no option of ``conf/`` names is refused, and so is one whose params differ from
-those the run logged (a recipe edited since: check out the run's commit to rerun it). ``--threads N`` and
-extra overrides change every rerun the same way, to measure how far numbers move. Prints one line per run
-(exact, or the largest |difference| and its metric), both machines and commits, and exits 1 when any number
-differs. Of ``--all`` or ``--page``, a run whose record no longer composes (or is refused) gets a ``refused``
-line and the others go on; runs named by ``--run`` are all checked before the first reruns.
-"""
+"""What ``python -m cg.rerun`` does: rebuild finished runs from their records, rerun them into a scratch store and
+compare their numbers (the command line and its options are in :mod:`cg.rerun.__main__`)."""
 from __future__ import annotations
 
 import argparse
-import os
 import random
 import shlex
-import sys
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+
+import torch
+from mlflow.entities import Run
+from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig
 
 from cg.config import check_targets, compose, project_targets
-from cg.errors import CommandLine, ConfigError, UserError, is_user_error, one_line, reported
+from cg.config.validation import validate
+from cg.errors import ConfigError, UserError, is_user_error, one_line, reported
 from cg.outputs import output_root
-
-# torch, MLflow and the job machinery (~4 s) are imported where a run is read or rerun, so that --help and a
-# bad argument answer at once
-if TYPE_CHECKING:
-    from mlflow.entities import Run
-    from mlflow.tracking import MlflowClient
-    from omegaconf import DictConfig
+from cg.report.__main__ import BUILDERS, inputs
+from cg.report.recipes import recipe
+from cg.run import run as run_job
+from cg.sweep.compose import prepare_job
+from cg.tracking.mlflow_run import RunContext
+from cg.tracking.store import find_run, open_store
 
 PREFIX = ["python", "-m", "cg.run"]
 RERUN_TAG = "cg.rerun_of"  # on a rerun: the id of the run it repeats
@@ -85,8 +73,6 @@ def drift(run: Run) -> dict[str, tuple[str, str]]:
     """``{key: (logged, composed now)}`` of the params ``run`` logged that its command composes to another value
     on this checkout's ``conf/`` (a recipe edited since): keys that cannot change a result aside (the report's
     :class:`~cg.report.recipes.Recipe`), and keys it did not log (older runs log fewer)."""
-    from cg.report.recipes import recipe  # noqa: PLC0415 - pandas, only when something reruns
-
     now = recipe(tuple(overrides_of(run))).params
     return {key: (value, now[key]) for key, value in run.data.params.items() if key in now and value != now[key]}
 
@@ -94,9 +80,6 @@ def drift(run: Run) -> dict[str, tuple[str, str]]:
 def prepared(run: Run, full: DictConfig) -> DictConfig:
     """The task config of ``full`` (``run``'s ``recomposed`` config) in its own output folder, with Hydra's
     state set as the job sees it; ``ConfigError`` when a value is out of today's range."""
-    from cg.config.validation import validate  # noqa: PLC0415 - the job machinery, only when something reruns
-    from cg.sweep.compose import prepare_job  # noqa: PLC0415
-
     task = prepare_job(full, output_root() / "rerun" / run.info.run_id, 0)
     validate(task)
     return task
@@ -104,12 +87,6 @@ def prepared(run: Run, full: DictConfig) -> DictConfig:
 
 def rerun(run: Run, task: DictConfig, threads: int | None = None) -> Run:
     """Run ``run`` again as ``task`` (``prepared``) with its thread count (or ``threads``); returns the new run."""
-    import torch  # noqa: PLC0415
-    from mlflow.tracking import MlflowClient  # noqa: PLC0415
-
-    from cg.run import run as run_job  # noqa: PLC0415
-    from cg.tracking.mlflow_run import RunContext  # noqa: PLC0415
-
     before = torch.get_num_threads()
     torch.set_num_threads(threads or int(run.data.tags.get("cg.threads", before)))
     try:
@@ -130,8 +107,6 @@ def compare(original: Run, again: Run) -> Comparison:
 
 
 def chosen_runs(client: MlflowClient, experiment_id: str, args: argparse.Namespace) -> list[Run]:
-    from cg.tracking.store import find_run  # noqa: PLC0415
-
     if args.run:
         return [find_run(client, run_id, args.tracking_uri) for run_id in args.run]
     if args.page:
@@ -143,8 +118,6 @@ def chosen_runs(client: MlflowClient, experiment_id: str, args: argparse.Namespa
 
 def page_runs(uri: str, experiment: str, page: str) -> list[str]:
     """The run ids a report page is built from."""
-    from cg.report.__main__ import BUILDERS, inputs
-
     given = inputs(uri, experiment)
     for build in BUILDERS:
         built = build(given)
@@ -164,26 +137,9 @@ def line(c: Comparison) -> str:
     return f"{c.name} {c.run_id}: {verdict} | machine {machines} | commit {commits}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = CommandLine(prog="python -m cg.rerun", description=__doc__.splitlines()[0])
-    which = parser.add_mutually_exclusive_group(required=True)
-    which.add_argument("--run", action="append", help="a run id (repeat for more)")
-    which.add_argument("--page", help="the runs a report page is built from, e.g. unseen.md")
-    which.add_argument("--all", action="store_true", help="every finished job run of the store")
-    parser.add_argument("--sample", type=int, help="rerun this many of them, drawn at random with --seed")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--tracking-uri", default=os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
-    parser.add_argument("--experiment", default="clipgraphs")
-    parser.add_argument("--into", help="the scratch store (default: sqlite under outputs/rerun)")
-    parser.add_argument("--threads", type=int, help="torch threads of every rerun (default: each run's own)")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides applied to every rerun")
-    args = parser.parse_intermixed_args(argv)
-    from cg.tracking.store import open_store  # noqa: PLC0415 - MLflow, once the arguments are read
-
+def rerun_all(args: argparse.Namespace) -> int:
+    """What ``python -m cg.rerun`` does once its arguments are read (see :mod:`cg.rerun.__main__`); its exit code."""
     with reported():
-        for option, value in (("--sample", args.sample), ("--threads", args.threads)):
-            if value is not None and value < 1:
-                raise UserError(f"{option} {value}: expected >= 1")
         client, experiment_id = open_store(args.tracking_uri, args.experiment, create=False)
         runs = chosen_runs(client, experiment_id, args)
         if args.sample is not None:
@@ -202,6 +158,11 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             results.append(compare(run, rerun(run, task, args.threads)))
             print(f"[{number}/{len(runs)}] {line(results[-1])}", flush=True)
+    return summary(results, refused, into)
+
+
+def summary(results: list[Comparison], refused: int, into: str) -> int:
+    """Print the largest difference per metric and the count of exact reruns; the exit code (1: any differs)."""
     exact = sum(r.exact for r in results)
     worst = {}
     for result in results:
@@ -214,6 +175,3 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{exact} of {len(results)} runs reproduced exactly{also} (reruns in {into})")
     return 0 if exact == len(results) and not refused else 1
 
-
-if __name__ == "__main__":
-    sys.exit(main())
