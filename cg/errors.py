@@ -5,6 +5,7 @@ Anything else is a bug of ours and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -59,10 +60,31 @@ def is_user_error(error: BaseException) -> bool:
     return isinstance(error, CompactHydraException) and not isinstance(error, InstantiationException)
 
 
+class QuietAfterCtrlC(logging.Filter):
+    """Drops a log record that carries a Ctrl-C (its exception a ``KeyboardInterrupt``) and every record after
+    it: a library that logs the interrupt it unwinds through (Optuna's stopped trial and then its value,
+    SQLAlchemy's pool returning a connection) would print a traceback, where the command says ``interrupted``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.interrupted = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.interrupted = self.interrupted or bool(record.exc_info and record.exc_info[0] is KeyboardInterrupt)
+        return not self.interrupted
+
+
 @contextmanager
-def reported() -> Iterator[None]:
+def reported(*loggers: logging.Logger) -> Iterator[None]:
     """Turn a user error raised inside into ``error: <one line>`` on stderr and exit code 2, and Ctrl-C into
-    ``interrupted`` and the shell's code for it, 130 (what was running has ended its run KILLED)."""
+    ``interrupted`` and the shell's code for it, 130 (what was running has ended its run KILLED).
+
+    From a Ctrl-C on, :class:`QuietAfterCtrlC` silences ``loggers`` (a logger's filter sees only its own
+    records) and whatever reaches stderr through Python's last resort or the root logger's handlers."""
+    quiet = QuietAfterCtrlC()
+    guarded = [*loggers, *logging.getLogger().handlers, *filter(None, [logging.lastResort])]
+    for guard in guarded:
+        guard.addFilter(quiet)
     try:
         yield
     except KeyboardInterrupt:
@@ -73,3 +95,6 @@ def reported() -> Iterator[None]:
             raise
         print(f"error: {one_line(error)}", file=sys.stderr)
         raise SystemExit(USAGE_ERROR) from None
+    finally:
+        for guard in guarded:
+            guard.removeFilter(quiet)

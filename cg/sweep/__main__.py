@@ -26,19 +26,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_intermixed_args(argv)  # overrides may come before or after the options
 
 
-class QuietAfterCtrlC(logging.Filter):
-    """Drops Optuna's two warnings on a trial that Ctrl-C stopped (its traceback, then its value), and anything
-    after them: the command ends saying ``interrupted``, as every ``cg`` command does."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.interrupted = False
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        self.interrupted = self.interrupted or bool(record.exc_info and record.exc_info[0] is KeyboardInterrupt)
-        return not self.interrupted
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     if args.n_trials is not None and args.n_trials < 0:
@@ -53,13 +40,8 @@ def main(argv: list[str] | None = None) -> int:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # one progress line per trial is printed instead
     options = SweepOptions(args.n_trials, args.storage, args.study_name, tuple(args.overrides), args.dir, args.export)
-    optuna_log, quiet = logging.getLogger("optuna.study._optimize"), QuietAfterCtrlC()
-    optuna_log.addFilter(quiet)
-    try:
-        with reported():
-            result = run_study(load_spec(args.spec), options)
-    finally:
-        optuna_log.removeFilter(quiet)
+    with reported(logging.getLogger("optuna.study._optimize")):  # its warnings of a trial Ctrl-C stopped
+        result = run_study(load_spec(args.spec), options)
     if result.best is None:
         print(f"no finished trial in study {result.study.study_name} yet")
         return 0

@@ -15,8 +15,7 @@ import time
 import optuna
 import pytest
 
-from cg.errors import INTERRUPTED
-from cg.sweep.__main__ import QuietAfterCtrlC
+from cg.errors import INTERRUPTED, QuietAfterCtrlC
 from cg.tracking.callbacks import ParentRunCallback
 from cg.tracking.liveness import PROCESS_TAG, STOPPED_TAG
 from cg.tracking.store import open_store
@@ -68,6 +67,38 @@ def test_ctrl_c_on_a_sweep_ends_its_parent_and_its_trial_killed(real_data, tmp_p
     role = lambda run: user.tags(run["run_uuid"])["cg.role"]
     ended = {role(run): (run["status"], user.tags(run["run_uuid"]).get(STOPPED_TAG)) for run in user.runs()}
     assert ended == {"sweep": ("KILLED", "interrupted"), "trial": ("KILLED", "interrupted")}
+
+
+LIBRARY_LOGS_THE_CTRL_C = """
+import logging, sys
+from cg.errors import reported
+{setup}
+pool = logging.getLogger("sqlalchemy.pool.impl.QueuePool")  # what SQLAlchemy logs a failed connection return on
+with reported():
+    try:
+        raise ValueError("a connection lost before the Ctrl-C")
+    except ValueError:
+        pool.error("Exception during reset or similar", exc_info=True)
+    try:
+        raise KeyboardInterrupt  # SIGINT while the pool returns a connection: logged, then raised on
+    except KeyboardInterrupt:
+        pool.error("Exception during reset or similar", exc_info=True)
+        raise
+"""
+
+
+@pytest.mark.parametrize("setup", ["", "logging.basicConfig(stream=sys.stderr)"], ids=["last resort", "root handler"])
+def test_a_library_logging_the_ctrl_c_it_unwinds_through_prints_nothing_after_it(setup):
+    """A Ctrl-C that lands while SQLAlchemy returns a connection to its pool (seen once in a sweep's Ctrl-C):
+    its log record of the KeyboardInterrupt, traceback and all, never reaches stderr; an earlier error does."""
+    done = subprocess.run([sys.executable, "-c", LIBRARY_LOGS_THE_CTRL_C.format(setup=setup)], cwd=ROOT,
+                          env={"PATH": os.environ["PATH"], "PYTHONPATH": str(ROOT)}, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == INTERRUPTED, done.stderr
+    lines = done.stderr.splitlines()
+    assert lines[-1] == "interrupted" and "KeyboardInterrupt" not in done.stderr
+    assert sum("Exception during reset or similar" in line for line in lines) == 1  # the ValueError's, still said
+    assert "ValueError: a connection lost before the Ctrl-C" in done.stderr
 
 
 class _Kept(logging.Handler):
