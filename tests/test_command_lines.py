@@ -21,7 +21,7 @@ COMMANDS = {  # each command's parser, a mistyped option, and what argparse says
 @pytest.mark.parametrize("module", sorted(COMMANDS))
 def test_a_bad_command_line_is_one_line_and_exit_2(module, capsys):
     argv, message = COMMANDS[module]
-    main = importlib.import_module(module if module == "cg.predict" else f"{module}.__main__").main
+    main = importlib.import_module(f"{module}.__main__").main
     with pytest.raises(SystemExit) as stopped:
         main(argv)
     assert stopped.value.code == 2
@@ -37,13 +37,13 @@ def test_from_a_fresh_interpreter(tmp_path):
 def loaded(tmp_path, code: str, prefixes: tuple[str, ...]) -> list[str]:
     """The modules starting with one of ``prefixes`` that a fresh interpreter holds after running ``code``."""
     line = f"import json, sys; {code}; print(json.dumps(sorted(m for m in sys.modules if m.startswith({prefixes!r}))))"
-    return json.loads(User(tmp_path).run(f'python -c "{line}"').stdout)
+    return json.loads(User(tmp_path).run(f'python -c "{line}"').stdout.splitlines()[-1])  # after what code printed
 
 
 def test_what_builds_no_graph_never_imports_pyg(tmp_path):
     """PyG imports torch._dynamo (~2 s of every process that imports it): the commands' modules, a checked
     zero-shot config and the adapters' setup leave it to the commands that build a graph."""
-    code = ("import cg.run, cg.report.__main__, cg.predict, cg.rerun.reruns, cg.train.adapt; from cg.config import compose; "
+    code = ("import cg.run, cg.report.reports, cg.predict.predictor, cg.rerun.reruns, cg.train.adapt; from cg.config import compose; "
             "from cg.config.validation import validate; validate(compose(['method=zero_shot'])); "
             "validate(compose(['method=prototypes']))")
     assert loaded(tmp_path, code, ("torch_geometric", "torch._dynamo")) == []
@@ -54,15 +54,34 @@ def test_what_builds_no_graph_never_imports_pyg(tmp_path):
 def test_the_report_never_imports_torch(tmp_path):
     """It reads MLflow and composes configs only: torch would be ~2 s of every ``cg.report`` for nothing. The
     tracking and sweep packages import nothing themselves, so the report's few names from them stay light."""
-    code = "import cg.report.__main__; from cg.config import compose; compose(['arch=rn50'])"
+    code = "import cg.report.reports; from cg.config import compose; compose(['arch=rn50'])"
     assert loaded(tmp_path, code, ("torch", "open_clip")) == []  # torch_geometric too: "torch" prefixes it
     assert "torch" in loaded(tmp_path, "import cg.tracking.mlflow_run", ("torch",))  # the check sees an import
 
 
-@pytest.mark.parametrize("module", ["cg.run", "cg.sweep.__main__", "cg.rerun.__main__"])
+def test_fetching_the_data_and_reading_the_feature_command_line_never_import_torch(tmp_path):
+    """``python -m cg.data fetch`` and ``verify`` and ``cg.features``' parser answer in a fraction of a second:
+    the names of ``cg.data`` and ``cg.features`` whose modules need torch (~2 s) are imported when first read."""
+    code = ("from cg.data.__main__ import main; import cg.features.__main__; "
+            "main(['fetch', '--quiet']); main(['verify']); from cg.data import fetch, DataError; fetch()")
+    assert loaded(tmp_path, code, ("torch",)) == []
+    for name in ("cg.data; cg.data.objects", "cg.features; cg.features.read_store"):
+        assert "torch" in loaded(tmp_path, f"import {name}", ("torch",))  # the check sees an import
+
+
+@pytest.mark.parametrize("package", ["cg.data", "cg.features"])
+def test_a_name_a_package_does_not_export_is_an_attribute_error(package):
+    module = importlib.import_module(package)
+    assert not hasattr(module, "nothing_of_that_name") and set(module.__all__) <= set(dir(module))
+    assert all(getattr(module, name) is not None for name in module.__all__)
+
+
+@pytest.mark.parametrize("module", ["cg.run", "cg.sweep.__main__", "cg.rerun.__main__", "cg.report.__main__",
+                                    "cg.predict.__main__"])
 def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp_path):
     """``--help`` and a bad argument or override answer in a second or two: the modules that run, sweep or
-    rerun a job (torch, pandas, MLflow, Optuna: ~4 s) are imported once the command line is read."""
+    rerun a job or read a store for the reports (torch, pandas, MLflow, Optuna: ~3-4 s) are imported once the
+    command line is read."""
     heavy = ("torch", "pandas", "mlflow", "optuna")
     assert loaded(tmp_path, f"import {module}", heavy) == []
     assert "mlflow" in loaded(tmp_path, "import cg.sweep.study", heavy)  # the check sees an import

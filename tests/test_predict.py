@@ -10,7 +10,7 @@ from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
 from cg.model.encoders import GCNEncoder
-from cg.predict import main
+from cg.predict.__main__ import main
 from tests.cli import User, one_line_error
 from tests.conftest import new_store
 

@@ -4,37 +4,29 @@ Files are listed in the shipped ``manifest.tsv``, fetched into a cache
 (``CG_DATA_DIR``, default ``~/.cache/cg/data``) from ``CG_DATA_SOURCE`` (a
 directory or base URL) or their pinned URLs, and verified before use. Fetch all
 with ``python -m cg.data fetch``; the loaders below also fetch on first use.
-"""
-from cg.data.errors import DataError
-from cg.data.fetch import fetch, require, verify
-from cg.data.gpt import GptPredictions, gpt3_predictions, parse_gpt_rankings
-from cg.data.housekeep import (
-    SCORE_NAMES,
-    HousekeepAnnotations,
-    HousekeepScores,
-    housekeep_annotations,
-    housekeep_scores,
-    housekeep_split,
-)
-from cg.data.loaders import (
-    EMBEDDING_NAMES,
-    feature_file,
-    ground_truth,
-    ground_truth_matrix,
-    image_keys,
-    object_categories,
-    objects,
-    released_checkpoint,
-    rooms,
-    text_embeddings,
-)
-from cg.data.manifest import ManifestEntry, git_blob_sha1, load_manifest
-from cg.data.safe_pickle import load_pickled_npy
 
-__all__ = [
-    "EMBEDDING_NAMES", "SCORE_NAMES", "DataError", "GptPredictions", "HousekeepAnnotations", "HousekeepScores",
-    "ManifestEntry", "feature_file", "fetch", "git_blob_sha1", "gpt3_predictions", "ground_truth",
-    "ground_truth_matrix", "housekeep_annotations", "housekeep_scores", "housekeep_split", "image_keys",
-    "load_manifest", "load_pickled_npy", "object_categories", "objects", "parse_gpt_rankings", "released_checkpoint",
-    "require", "rooms", "text_embeddings", "verify",
-]
+The loaders' names are imported from their modules when first read: fetching and
+verifying need no torch, the loaders do, so ``python -m cg.data`` answers without
+the ~2 s of importing it.
+"""
+from __future__ import annotations
+
+from cg.data.errors import DataError
+from cg.data.fetch import fetch, require, verify  # eager: the module cg.data.fetch would shadow a lazy fetch
+from cg.data.manifest import ManifestEntry, git_blob_sha1, load_manifest
+from cg.exports import lazy_exports
+
+_HOMES = {  # name: the module of cg.data that defines it (they import torch)
+    "GptPredictions": "gpt", "gpt3_predictions": "gpt", "parse_gpt_rankings": "gpt",
+    "SCORE_NAMES": "housekeep", "HousekeepAnnotations": "housekeep", "HousekeepScores": "housekeep",
+    "housekeep_annotations": "housekeep", "housekeep_scores": "housekeep", "housekeep_split": "housekeep",
+    "EMBEDDING_NAMES": "loaders", "feature_file": "loaders", "ground_truth": "loaders",
+    "ground_truth_matrix": "loaders", "image_keys": "loaders", "object_categories": "loaders",
+    "objects": "loaders", "released_checkpoint": "loaders", "rooms": "loaders", "text_embeddings": "loaders",
+    "load_pickled_npy": "safe_pickle",
+}
+
+__all__ = sorted([*_HOMES, "DataError", "ManifestEntry", "fetch", "git_blob_sha1", "load_manifest", "require",
+                  "verify"])
+
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

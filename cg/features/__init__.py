@@ -2,10 +2,18 @@
 
 Store API: :class:`ImageFeatures`, :func:`read_store`, :func:`write_store`, :func:`synth_store`.
 Extraction and import live in :mod:`cg.features.extract` and :mod:`cg.features.released` (they load
-open_clip/Hydra, so they are not imported here); the CLI is ``python -m cg.features``.
+open_clip/Hydra, so they are not imported here); the CLI is ``python -m cg.features``. The names below are
+imported from their modules when first read, so the CLI's parser answers without torch.
 """
-from cg.features.errors import FeatureError
-from cg.features.store import ImageFeatures, read_store, write_store
-from cg.features.synth import synth_store, synth_tree
+from __future__ import annotations
 
-__all__ = ["FeatureError", "ImageFeatures", "read_store", "synth_store", "synth_tree", "write_store"]
+from cg.exports import lazy_exports
+
+_HOMES = {  # name: the module of cg.features that defines it
+    "FeatureError": "errors", "ImageFeatures": "store", "read_store": "store", "write_store": "store",
+    "synth_store": "synth", "synth_tree": "synth",
+}
+
+__all__ = sorted(_HOMES)
+
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -16,7 +16,7 @@ from cg.config import check_targets, compose, project_targets
 from cg.config.validation import validate
 from cg.errors import ConfigError, UserError, is_user_error, one_line, reported
 from cg.outputs import output_root
-from cg.report.__main__ import BUILDERS, inputs
+from cg.report.reports import BUILDERS, inputs
 from cg.report.recipes import recipe
 from cg.run import run as run_job
 from cg.sweep.compose import prepare_job

@@ -8,6 +8,7 @@ import torch
 from omegaconf import OmegaConf
 
 from cg.evaluate.tsne import tsne
+from cg.predict import BUNDLE
 from cg.tracking.mlflow_run import config_text
 from cg.train.inference import room_embeddings
 
@@ -57,7 +58,7 @@ def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Ten
     rooms = room_embeddings(model, graph, cfg.inference.rooms)
     with tracker.artifact_dir() as tmp:
         torch.save(model.state_dict(), Path(tmp) / "model.pt")
-        torch.save(predictor_bundle(cfg, model, rooms, setup.features), Path(tmp) / "predictor.pt")
+        torch.save(predictor_bundle(cfg, model, rooms, setup.features), Path(tmp) / BUNDLE)
         tracker.log_dir(Path(tmp), None)
     if cfg.train.tsne:
         n = len(graph.node_object)

@@ -4,8 +4,9 @@ from __future__ import annotations
 import pytest
 from mlflow.tracking import MlflowClient
 
-from cg.report import __main__ as report
-from cg.report.__main__ import BUILDERS, MANIFEST, inputs, main, write
+from cg.report import reports as report
+from cg.report.__main__ import main
+from cg.report.reports import BUILDERS, MANIFEST, inputs, write
 from tests.cli import User, one_line_error
 from tests.report.test_report import log_run
 
