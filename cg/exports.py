@@ -13,7 +13,9 @@ def lazy_exports(package: str, homes: dict[str, str]) -> tuple[Callable[[str], o
     def __getattr__(name: str) -> object:
         if name not in homes:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        return getattr(import_module(f"{package}.{homes[name]}"), name)
+        value = getattr(import_module(f"{package}.{homes[name]}"), name)
+        setattr(sys.modules[package], name, value)  # kept: the next read finds it without asking again
+        return value
 
     def __dir__() -> list[str]:
         return sorted(set(vars(sys.modules[package])) | set(homes))
