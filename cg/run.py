@@ -52,11 +52,12 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     """Run ``cfg.method`` inside a tracked MLflow run; returns the test mAP (reported, never selected on:
     ``cg.sweep`` optimises ``best_val_mAP``, seen through ``context.on_metrics``)."""
     from cg.config.validation import validate  # noqa: PLC0415
+
+    validate(cfg)  # before MLflow is imported: a bad value answers ~3 s sooner
     from cg.tracking.callbacks import JOB_TAG  # noqa: PLC0415
     from cg.tracking.mlflow_run import RunContext, tracked_run  # noqa: PLC0415
     from cg.train.precision import precision_note  # noqa: PLC0415
 
-    validate(cfg)
     if note := precision_note(cfg.train.precision):
         log.warning(note)
     job = instantiate(cfg.method.prepare)(cfg)  # reads the data and builds the model: a bad value fails here

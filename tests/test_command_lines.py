@@ -34,10 +34,12 @@ def test_from_a_fresh_interpreter(tmp_path):
                    "error: unrecognized arguments: --output x (see python -m cg.report --help)")
 
 
-def loaded(tmp_path, code: str, prefixes: tuple[str, ...]) -> list[str]:
-    """The modules starting with one of ``prefixes`` that a fresh interpreter holds after running ``code``."""
-    line = f"import json, sys; {code}; print(json.dumps(sorted(m for m in sys.modules if m.startswith({prefixes!r}))))"
-    return json.loads(User(tmp_path).run(f'python -c "{line}"').stdout.splitlines()[-1])  # after what code printed
+def loaded(tmp_path, code: str, prefixes: tuple[str, ...], expect: int = 0) -> list[str]:
+    """The modules starting with one of ``prefixes`` that a fresh interpreter holds when it exits (with code
+    ``expect``) after running ``code``."""
+    held = f"sorted(m for m in sys.modules if m.startswith({prefixes!r}))"
+    line = f"import atexit, json, sys; atexit.register(lambda: print(json.dumps({held}))); {code}"
+    return json.loads(User(tmp_path).run(f'python -c "{line}"', expect).stdout.splitlines()[-1])  # after code's own
 
 
 def test_what_builds_no_graph_never_imports_pyg(tmp_path):
@@ -85,3 +87,12 @@ def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp
     heavy = ("torch", "pandas", "mlflow", "optuna")
     assert loaded(tmp_path, f"import {module}", heavy) == []
     assert "mlflow" in loaded(tmp_path, "import cg.sweep.study", heavy)  # the check sees an import
+
+
+@pytest.mark.parametrize("argv", [["sampling.k=-1"], ["-m", "sampling.k=3,-1"]], ids=["run", "multirun"])
+def test_a_value_the_schema_refuses_is_refused_before_mlflow_is_imported(argv, tmp_path):
+    """Hydra builds the multirun callback in every ``cg.run`` before the job's config is checked: MLflow
+    waits until a store is opened, so a bad value answers ~3 s sooner (in 3-4 s instead of 6-8 here)."""
+    code = f"import runpy; sys.argv = {['cg.run', *argv]!r}; runpy.run_module('cg.run', run_name='__main__')"
+    assert loaded(tmp_path, code, ("mlflow",), expect=2) == []
+    assert "mlflow" in loaded(tmp_path, "import cg.tracking.mlflow_run; sys.exit(2)", ("mlflow",), expect=2)

@@ -6,25 +6,33 @@ import os
 import signal
 import sys
 import threading
+from typing import TYPE_CHECKING
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
-from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from cg.errors import USAGE_ERROR, one_line
 from cg.tracking.liveness import PROCESS_TAG, STOPPED_TAG, on_this_host, process_tags
-from cg.tracking.mlflow_run import COMMIT_ENV, PARENT_RUN_ENV, git_commit, run_tags
-from cg.tracking.store import client_for, open_store, shown
+
+# Hydra builds this callback in every cg.run process before the job's config is checked, so MLflow is
+# imported where a store is opened: a bad value is refused ~3 s sooner, without it
+if TYPE_CHECKING:
+    from mlflow.tracking import MlflowClient
 
 FAILED_JOB_TAG = "cg.failed_job."  # + the job number: "<overrides>: <error>" on the parent run
 JOB_TAG = "cg.job"  # a multirun job's number, on its run
+PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
+# set by the multirun callback too: the jobs of one multirun share its commit instead of asking git each
+COMMIT_ENV = "CG_COMMIT"
 
 
 def job_failed(hydra: DictConfig, tracking: DictConfig, error: BaseException) -> None:
     """Say in one line that a multirun's job failed, and record it on the parent (read when the multirun ends).
 
     ``hydra`` is the job's Hydra config (its number and overrides), ``tracking`` the job's ``tracking`` group."""
+    from cg.tracking.store import open_store, shown  # noqa: PLC0415
+
     line = shown(f"job {hydra.job.num} ({' '.join(hydra.overrides.task)}): {one_line(error)}")
     print(f"error: {line}", file=sys.stderr)
     parent = os.environ.get(PARENT_RUN_ENV)
@@ -75,6 +83,9 @@ class ParentRunCallback(Callback):
 
     def on_jobs_checked(self, config: DictConfig) -> None:
         """Open the parent run (with the provenance tags of a job's run) and tell the jobs where it is."""
+        from cg.tracking.mlflow_run import git_commit, run_tags  # noqa: PLC0415
+        from cg.tracking.store import open_store, shown  # noqa: PLC0415
+
         client, self.experiment_id = open_store(config.tracking.uri, config.tracking.experiment)
         arguments = " ".join(sys.argv[1:])
         tags = {**run_tags("parent", f"python -m cg.run {arguments}", git_commit()), **process_tags()}
@@ -101,6 +112,8 @@ class ParentRunCallback(Callback):
 
     def _end(self, config: DictConfig, early: bool = False) -> bool:
         """End the parent; returns whether any job failed."""
+        from cg.tracking.store import client_for, open_store  # noqa: PLC0415
+
         if self.run_id is None:
             return False
         if self.interrupted:  # before open_store reaps them: the jobs Ctrl-C stopped did not die of a fault

@@ -11,8 +11,10 @@ import os
 import socket
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from mlflow.tracking import MlflowClient
+if TYPE_CHECKING:  # the Hydra callback of every cg.run imports this module before the job's config is checked
+    from mlflow.tracking import MlflowClient
 
 PROCESS_TAG = "cg.process"
 FAILURE_TAG = "cg.failure"  # why a run ended FAILED without raising (its process died)

@@ -23,14 +23,12 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from cg.config import default_choices
+from cg.tracking.callbacks import COMMIT_ENV, PARENT_RUN_ENV
 from cg.tracking.liveness import STOPPED_TAG, process_tags
 from cg.tracking.machine import machine_tags
 from cg.tracking.params import run_name, run_params
 from cg.tracking.store import open_store, shown
 
-PARENT_RUN_ENV = "CG_PARENT_RUN_ID"  # set by the multirun callback; a job's run nests under it
-# set by the multirun callback too: the jobs of one multirun share its commit instead of asking git each
-COMMIT_ENV = "CG_COMMIT"
 _BATCH = 100  # MLflow's limit of params per log_batch call
 
 MetricsListener = Callable[[dict[str, float], int], None]

@@ -60,8 +60,7 @@ class _Capped:
 
     def _repeat_errors(self, numbers: range) -> None:
         """Say here why each job of this batch failed (its own stderr went to its log file)."""
-        from cg.tracking.callbacks import failed_jobs
-        from cg.tracking.mlflow_run import PARENT_RUN_ENV
+        from cg.tracking.callbacks import PARENT_RUN_ENV, failed_jobs
         from cg.tracking.store import open_store
 
         parent = os.environ.get(PARENT_RUN_ENV)
