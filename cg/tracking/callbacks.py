@@ -112,10 +112,10 @@ class ParentRunCallback(Callback):
 
     def _end(self, config: DictConfig, early: bool = False) -> bool:
         """End the parent; returns whether any job failed."""
-        from cg.tracking.store import client_for, open_store  # noqa: PLC0415
-
         if self.run_id is None:
             return False
+        from cg.tracking.store import client_for, open_store  # noqa: PLC0415
+
         if self.interrupted:  # before open_store reaps them: the jobs Ctrl-C stopped did not die of a fault
             self._stop_running_jobs(client_for(config.tracking.uri))
         client, experiment_id = open_store(config.tracking.uri, config.tracking.experiment)  # reaps dead jobs' runs
