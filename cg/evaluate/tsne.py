@@ -56,8 +56,12 @@ def kl_divergence(p: Tensor, y: Tensor) -> Tensor:
 
 def kl_gradient(p: Tensor, y: Tensor) -> Tensor:
     """The gradient ``(n, 2)`` of :func:`kl_divergence` at ``y``, in closed form."""
-    kernel, q = _student_t(y)
-    weighted = (p - q) * kernel
+    squares = y.pow(2).sum(dim=1)
+    # the kernel of _student_t in two (n, n) allocations instead of eight, |y_i - y_j|^2 by one product
+    # (in double its cancellation is far below the kernel's precision): half the time of a step
+    kernel = (squares[:, None] + squares[None, :]).addmm_(y, y.T, alpha=-2.0).clamp_min_(0.0)
+    kernel.add_(1.0).reciprocal_().fill_diagonal_(0.0)
+    weighted = (kernel / kernel.sum()).clamp_min_(1e-12).neg_().add_(p).mul_(kernel)  # (p - q) * kernel
     return 4.0 * (weighted.sum(dim=1, keepdim=True) * y - weighted @ y)
 
 
