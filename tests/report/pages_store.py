@@ -53,6 +53,12 @@ def log_run(client, exp, params, metrics, per_object=None, command="python -m cg
     return run_id
 
 
+def log_confusion(client, run_id, counts, rooms):
+    """The ``test_confusion.csv`` artifact of a run: top-1 ``counts`` (R, R), rows the true ``rooms``."""
+    frame = pd.DataFrame(counts, index=pd.Index(rooms, name="true room"), columns=rooms)
+    client.log_text(run_id, frame.to_csv(), "test_confusion.csv")
+
+
 def parent(client, exp, command, role="parent"):
     return client.create_run(exp, tags={"cg.role": role, "cg.command": command, "cg.commit": "abc123"}).info.run_id
 

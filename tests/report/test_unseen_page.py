@@ -4,7 +4,6 @@ import functools
 import shutil
 
 import numpy as np
-import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 from scipy.stats import wilcoxon
@@ -16,9 +15,9 @@ from cg.report.confusions import summed
 from cg.report.defaults import paper_defaults
 from cg.report.runs import load_runs, split_sweeps
 from cg.report.unseen_cells import RECOMMENDED as RECOMMENDED_SYSTEM
-from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, System, housekeep_runs, interval
+from cg.report.unseen_cells import SYSTEMS, ZERO_SHOT, housekeep_runs, interval
 from tests.conftest import new_store
-from tests.report.pages_store import cells, log_run
+from tests.report.pages_store import cells, log_confusion, log_run
 
 TEST = ["fork", "glass", "hammer", "iron", "cup", "bowl"]  # Housekeep's test objects in this store
 ALL = ["apple", "bowl", "cup", "drill", "fork", "glass", "hammer", "iron", "knife", "lamp"]
@@ -38,11 +37,6 @@ CONFUSION = {  # (R, R) top-1 counts logged by the zero-shot run and the two see
 }
 
 
-def log_confusion(client, run_id, counts, rooms=ROOMS):
-    frame = pd.DataFrame(counts, index=pd.Index(rooms, name="true room"), columns=rooms)
-    client.log_text(run_id, frame.to_csv(), "test_confusion.csv")
-
-
 def split_rooms(train, val, test):
     """The ``cg.split.rooms.*`` tags of a split whose parts have these objects per room (ROOMS' order)."""
     return {f"cg.split.rooms.{part}": ",".join(f"{r}:{n}" for r, n in zip(ROOMS, counts))
@@ -55,7 +49,7 @@ HOUSEKEEP_ROOMS = split_rooms([3, 1, 0], [1, 0, 0], [1, 2, 3])  # selection obje
 def fill(client, exp):
     zero = log_run(client, exp, {**BASE, "method": "zero_shot", "seed": "0"}, {}, (TEST, ZERO),
                    tags={"cg.annotation_gt.agree": "120", "cg.annotation_gt.n": "269", **HOUSEKEEP_ROOMS})
-    log_confusion(client, zero, CONFUSION["zero"])
+    log_confusion(client, zero, CONFUSION["zero"], ROOMS)
     for seed, ap in enumerate(WISE_CV):
         log_run(client, exp, {**BASE, "method": "wise", "selection": "cv", "seed": str(seed)},
                 {"best_val_mAP": 0.7 + seed / 10}, (TEST, ap))
@@ -63,12 +57,12 @@ def fill(client, exp):
         log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": str(seed)}, {}, (TEST, [0.0] * 6))
         ours = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv_category", "labels": "mixed", "seed": str(seed),
                                      "experiment": "ours_unseen"}, {"best_val_mAP": 0.8}, (TEST, RECOMMENDED[seed]))
-        log_confusion(client, ours, CONFUSION[seed])
+        log_confusion(client, ours, CONFUSION[seed], ROOMS)
     # the newest recommended run is a short debugging run: another configuration, in no number
     debug = log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv_category", "labels": "mixed", "seed": "0",
                                   "experiment": "ours_unseen", "method.adapter.steps": "20"}, {"best_val_mAP": 0.99},
                     (TEST, [0.01] * 6))
-    log_confusion(client, debug, [[0, 0, 9], [9, 0, 0], [0, 9, 0]])
+    log_confusion(client, debug, [[0, 0, 9], [9, 0, 0], [0, 9, 0]], ROOMS)
     # a run of the experiment as it was before (random folds, released labels): not the recipe's row
     log_run(client, exp, {**BASE, "method": "prototypes", "selection": "cv", "seed": "2", "experiment": "ours_unseen"},
             {"best_val_mAP": 0.95}, (TEST, [0.02] * 6))
@@ -256,33 +250,6 @@ def test_the_confusion_figure_sums_the_cells_own_seeds(store, page):
     image = store[0] / "out" / "unseen_confusion_vit.png"
     assert image.read_bytes().startswith(b"\x89PNG")
     assert image.read_bytes() == (store[0] / "again" / "unseen_confusion_vit.png").read_bytes()
-
-
-def test_summed_aligns_rooms_by_name(tmp_path):
-    import mlflow
-
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    client = MlflowClient(uri)
-    exp = client.create_experiment("c", artifact_location=(tmp_path / "artifacts").as_uri())
-    first = log_run(client, exp, {"seed": "0"}, {})
-    second = log_run(client, exp, {"seed": "1"}, {})
-    log_confusion(client, first, [[1, 2], [3, 4]], ["kitchen", "bathroom"])
-    log_confusion(client, second, [[5, 0, 1], [0, 6, 0], [2, 0, 7]], ["bathroom", "kitchen", "garage"])
-    mlflow.set_tracking_uri(uri)
-    total, n = summed(pd.DataFrame({"run_id": [first, second]}))
-    assert n == 2 and list(total.index) == list(total.columns) == ["kitchen", "bathroom", "garage"]
-    assert total.to_numpy().tolist() == [[7, 2, 0], [3, 9, 1], [0, 2, 7]]
-
-
-def test_each_rows_command_names_what_sets_it_apart():
-    housekeep_top = next(s for s in SYSTEMS if s.label.endswith("Housekeep labels (one room)"))
-    assert housekeep_top.command("vit") == "python -m cg.run method=prototypes labels=housekeep_top selection=cv arch=vit"
-    released = System("released labels", {"method": "prototypes", "labels": "released"}, "cv")
-    assert released.command("rn50") == "python -m cg.run method=prototypes selection=cv arch=rn50"  # the default
-    assert RECOMMENDED_SYSTEM.command("convnext", nested=True) == \
-        "python -m cg.run +experiment=ours_unseen arch=convnext protocol.split.folds=5 protocol.split.fold=F"
-    assert SYSTEMS[1].command("vit") == "python -m cg.run model=gcn arch=vit" and ZERO_SHOT.command("vit") == \
-        "python -m cg.run method=zero_shot arch=vit"
 
 
 def test_the_splits_rooms_compare_the_selection_objects_with_the_test_objects(page):

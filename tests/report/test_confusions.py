@@ -1,0 +1,22 @@
+"""Summing the confusion counts that runs logged (``cg.report.confusions``)."""
+import mlflow
+import pandas as pd
+from mlflow.tracking import MlflowClient
+
+from cg.report.confusions import summed
+from tests.conftest import new_store
+from tests.report.pages_store import log_confusion, log_run
+
+
+def test_summed_aligns_rooms_by_name(empty_store, tmp_path):
+    uri = new_store(empty_store, tmp_path / "mlflow.db")
+    client = MlflowClient(uri)
+    exp = client.create_experiment("c", artifact_location=(tmp_path / "artifacts").as_uri())
+    first = log_run(client, exp, {"seed": "0"}, {})
+    second = log_run(client, exp, {"seed": "1"}, {})
+    log_confusion(client, first, [[1, 2], [3, 4]], ["kitchen", "bathroom"])
+    log_confusion(client, second, [[5, 0, 1], [0, 6, 0], [2, 0, 7]], ["bathroom", "kitchen", "garage"])
+    mlflow.set_tracking_uri(uri)
+    total, n = summed(pd.DataFrame({"run_id": [first, second]}))
+    assert n == 2 and list(total.index) == list(total.columns) == ["kitchen", "bathroom", "garage"]
+    assert total.to_numpy().tolist() == [[7, 2, 0], [3, 9, 1], [0, 2, 7]]
