@@ -89,10 +89,22 @@ def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp
     assert "mlflow" in loaded(tmp_path, "import cg.sweep.study", heavy)  # the check sees an import
 
 
-@pytest.mark.parametrize("argv", [["sampling.k=-1"], ["-m", "sampling.k=3,-1"]], ids=["run", "multirun"])
-def test_a_value_the_schema_refuses_is_refused_before_mlflow_is_imported(argv, tmp_path):
+@pytest.mark.parametrize("argv, absent", [
+    (["sampling.k=-1"], ("torch", "mlflow")), (["train.precision=fp16"], ("torch", "mlflow")),
+    (["edges.spec.same_room.mode=x"], ("torch", "mlflow")),
+    (["-m", "sampling.k=3,-1"], ("mlflow",)),  # k=3 passes the schema and is built (torch) before -1 is refused
+], ids=["run", "precision", "edge option", "multirun"])
+def test_a_value_the_schema_refuses_is_refused_before_torch_and_mlflow_are_imported(argv, absent, tmp_path):
     """Hydra builds the multirun callback in every ``cg.run`` before the job's config is checked: MLflow
-    waits until a store is opened, so a bad value answers ~3 s sooner (in 3-4 s instead of 6-8 here)."""
+    waits until a store is opened, and torch until the schema has accepted the values (the option names it
+    checks against live in torch-free modules), so a bad value answers in under a second instead of 3-4."""
     code = f"import runpy; sys.argv = {['cg.run', *argv]!r}; runpy.run_module('cg.run', run_name='__main__')"
-    assert loaded(tmp_path, code, ("mlflow",), expect=2) == []
-    assert "mlflow" in loaded(tmp_path, "import cg.tracking.mlflow_run; sys.exit(2)", ("mlflow",), expect=2)
+    assert loaded(tmp_path, code, absent, expect=2) == []
+
+
+def test_a_value_only_a_built_class_refuses_is_refused_before_mlflow_is_imported(tmp_path):
+    """The network is built (on the meta device) to check its widths against the features': torch, not MLflow."""
+    code = "import runpy; sys.argv = ['cg.run', 'model.net.in_dim=7']; runpy.run_module('cg.run', run_name='__main__')"
+    held = loaded(tmp_path, code, ("torch", "mlflow"), expect=2)
+    assert "torch" in held and not [m for m in held if m.startswith("mlflow")]
+    assert "mlflow" in loaded(tmp_path, "import cg.tracking.mlflow_run; sys.exit(2)", ("mlflow",), expect=2)  # seen

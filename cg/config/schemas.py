@@ -16,8 +16,7 @@ from omegaconf import MISSING
 
 from cg.config.values import Target, expect, has_target, makeable, one_of, positive
 from cg.evaluate.metrics import TIE_POLICIES
-from cg.graph.edges import NEGATIVE_POLICIES, EdgeSpec
-from cg.train.precision import PRECISIONS
+from cg.graph.spec import NEGATIVE_POLICIES, EdgeSpec
 
 
 @dataclass
@@ -194,6 +193,10 @@ class SamplingSchema:
             expect(self.pool >= self.k, "sampling.pool", self.pool, f">= sampling.k={self.k}")
 
 
+# what train.precision accepts; cg.train.precision maps each to its torch dtype (here: no torch to import)
+TRAIN_PRECISIONS = ("fp32", "bf16")
+
+
 @dataclass
 class TrainSchema:
     epochs: int = 300
@@ -209,7 +212,7 @@ class TrainSchema:
     def check(self) -> None:
         for name in ("epochs", "lr", "eval_every", "patience"):
             positive(f"train.{name}", getattr(self, name))
-        one_of("train.precision", self.precision, tuple(PRECISIONS))
+        one_of("train.precision", self.precision, TRAIN_PRECISIONS)
         expect(math.isfinite(self.weight_decay) and self.weight_decay >= 0, "train.weight_decay",
                self.weight_decay, "a finite value >= 0")
 

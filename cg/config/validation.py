@@ -7,20 +7,13 @@ width against ``arch.dim``) run where the data is loaded, still before a run is 
 from __future__ import annotations
 
 import math
-import re
 import typing
 
-import torch
-from hydra.errors import InstantiationException
-from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from cg.config.schemas import Config
 from cg.errors import ConfigError
-from cg.train.checks import check_methods, check_network
-
-_ARGUMENTS = re.compile(r"unexpected keyword argument|missing \d+ required")  # Python's binding errors of a call
 
 
 def validate(cfg: DictConfig) -> Config:
@@ -37,11 +30,10 @@ def validate(cfg: DictConfig) -> Config:
         raise ConfigError(_describe(error, plain)) from None
     checked = OmegaConf.to_object(merged)
     checked.check()
-    check_methods(cfg)
-    _build(cfg.protocol.split, "protocol.split")  # the split needs the features to run, not to be built
-    if OmegaConf.select(cfg, "model.net") is not None:  # meta: no memory, no initialisation, ~5 ms
-        check_network(cfg)
-        _build(cfg.model.net, "model.net", "meta")
+    # building classes needs torch (~2 s to import): only for a config whose values the schema accepted
+    from cg.train.checks import check_builds  # noqa: PLC0415
+
+    check_builds(cfg)
     return checked
 
 
@@ -55,23 +47,6 @@ def _check_finite(node: object, key: str) -> None:
             _check_finite(value, f"{key}[{i}]")
     elif isinstance(node, float) and not math.isfinite(node):
         raise ConfigError(f"{key}={node}: expected a finite number")
-
-
-def _build(node: DictConfig, key: str, device: str = "cpu") -> None:
-    """Build ``node`` on ``device`` for its class's own checks of its fields: the ``ValueError`` of a
-    constructor that refuses a value, or Python's refusal of a key it does not take, becomes the
-    ``ConfigError`` naming ``key``; any other error is a bug."""
-    try:
-        with torch.device(device):
-            instantiate(node)
-    except InstantiationException as error:
-        cause = error.__cause__
-        if isinstance(cause, ConfigError):
-            raise cause from None
-        if isinstance(cause, ValueError) or isinstance(cause, TypeError) and _ARGUMENTS.search(str(cause)):
-            message = _first_line(cause)
-            raise ConfigError(message if message.startswith(key) else f"{key}: {message}") from None
-        raise
 
 
 def _describe(error: OmegaConfBaseException, plain: dict) -> str:

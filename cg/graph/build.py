@@ -15,9 +15,9 @@ from cg import data
 from cg.graph.adjacency import gcn_normalized_parts
 from cg.graph.blocks import MIN_BLOCK, BlockAdjacency
 from cg.graph.cliques import Clique
-from cg.graph.edges import (EdgeSpec, EdgeTable, build_edges_and_cliques, resolve_negative_weights, self_edges_only,
-                            validate_weights)
+from cg.graph.edges import EdgeTable, build_edges_and_cliques, resolve_negative_weights, self_edges_only, validate_weights
 from cg.graph.soft_scores import soft_scores
+from cg.graph.spec import EdgeSpec
 
 if TYPE_CHECKING:
     from torch_geometric.data import Data

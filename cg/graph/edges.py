@@ -14,85 +14,22 @@ except self edges:
    score (or -1), i.e. a negative weight, as the released code has it.
 
 GCN normalisation cannot take negative weights: pass the table through
-:func:`resolve_negative_weights` and :func:`validate_weights` first.
+:func:`resolve_negative_weights` and :func:`validate_weights` first. The options of each type
+(``EdgeSpec``, ``conf/edges``) are in :mod:`cg.graph.spec`.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
 from cg.errors import ConfigError
 from cg.graph.cliques import Clique, same_room_pairs
+from cg.graph.spec import NEGATIVE_POLICIES, EdgeSpec, SameRoomEdges
 
 ETYPE_NAMES = ("self", "same_object", "same_room", "correct_room", "wrong_room")
-SAME_ROOM_MODES = ("uniform_random", "constant")
-NEGATIVE_POLICIES = ("clamp", "abs", "drop", "error")
-
-
-@dataclass
-class SelfEdges:
-    """Type 1 options."""
-
-    enabled: bool = True
-    weight: float = 1.0
-
-
-@dataclass
-class SameObjectEdges:
-    """Type 2 options."""
-
-    enabled: bool = True
-    weight: float = 1.0
-
-
-@dataclass
-class SameRoomEdges:
-    """Type 3 options: ``mode`` "uniform_random" draws U(low, high) per pair, "constant" uses ``value``."""
-
-    enabled: bool = True
-    mode: str = "uniform_random"
-    low: float = 0.5
-    high: float = 0.7
-    value: float = 0.6
-
-    def __post_init__(self) -> None:
-        key = "edges.spec.same_room"
-        if self.mode not in SAME_ROOM_MODES:
-            raise ConfigError(f"{key}.mode={self.mode!r}: expected one of {', '.join(SAME_ROOM_MODES)}")
-        if self.low > self.high:
-            raise ConfigError(f"{key}.low={self.low}: expected <= {key}.high={self.high}")
-
-
-@dataclass
-class CorrectRoomEdges:
-    """Type 4 options: ``binary`` replaces the positive soft score by 1."""
-
-    enabled: bool = True
-    binary: bool = False
-
-
-@dataclass
-class WrongRoomEdges:
-    """Type 5 options: ``binary`` replaces minus the negative soft score by -1."""
-
-    enabled: bool = True
-    binary: bool = False
-
-
-@dataclass
-class EdgeSpec:
-    """All edge options; nested so a Hydra structured config can fill it."""
-
-    self_edges: SelfEdges = field(default_factory=SelfEdges)
-    same_object: SameObjectEdges = field(default_factory=SameObjectEdges)
-    same_room: SameRoomEdges = field(default_factory=SameRoomEdges)
-    correct_room: CorrectRoomEdges = field(default_factory=CorrectRoomEdges)
-    wrong_room: WrongRoomEdges = field(default_factory=WrongRoomEdges)
-
-
 @dataclass
 class EdgeTable:
     """Directed edges: ``src, dst (E,)`` long, ``weight (E,)`` float32, ``etype (E,)`` long in 1..5."""

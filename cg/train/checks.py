@@ -1,7 +1,12 @@
-"""Checks across config groups for the unseen-category methods, run by ``cg.config.validate`` before any
-MLflow run exists: each raises ConfigError naming the key, the value and what was expected."""
+"""The checks of ``cg.config.validation.validate`` that build classes (after the schema's, before any MLflow run
+exists): across config groups for the unseen-category methods, and the split and network built once. Each
+raises ConfigError naming the key, the value and what was expected."""
 from __future__ import annotations
 
+import re
+
+import torch
+from hydra.errors import InstantiationException
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
@@ -10,6 +15,16 @@ from cg.model.adapters import check_settings
 from cg.train.selection import candidates
 
 ADAPTER_METHODS = "method=prototypes|wise|cache"
+_ARGUMENTS = re.compile(r"unexpected keyword argument|missing \d+ required")  # Python's binding errors of a call
+
+
+def check_builds(cfg: DictConfig) -> None:
+    """The methods' settings, then the split and ``model.net`` built as their classes check their fields."""
+    check_methods(cfg)
+    _build(cfg.protocol.split, "protocol.split")  # the split needs the features to run, not to be built
+    if OmegaConf.select(cfg, "model.net") is not None:  # meta: no memory, no initialisation, ~5 ms
+        check_network(cfg)
+        _build(cfg.model.net, "model.net", "meta")
 
 
 def check_methods(cfg: DictConfig) -> None:
@@ -51,3 +66,20 @@ def _numbers(node, where: str, kinds: dict[str, tuple[type, int | None]]) -> Non
         if not number or (value <= 0 if minimum is None else value < minimum):
             expected = "> 0" if minimum is None else f">= {minimum}"
             raise ConfigError(f"{where}.{key}={value!r}: expected {'an integer' if kind is int else 'a number'} {expected}")
+
+
+def _build(node: DictConfig, key: str, device: str = "cpu") -> None:
+    """Build ``node`` on ``device`` for its class's own checks of its fields: the ``ValueError`` of a
+    constructor that refuses a value, or Python's refusal of a key it does not take, becomes the
+    ``ConfigError`` naming ``key``; any other error is a bug."""
+    try:
+        with torch.device(device):
+            instantiate(node)
+    except InstantiationException as error:
+        cause = error.__cause__
+        if isinstance(cause, ConfigError):
+            raise cause from None
+        if isinstance(cause, ValueError) or isinstance(cause, TypeError) and _ARGUMENTS.search(str(cause)):
+            message = str(cause).strip().splitlines()[0]
+            raise ConfigError(message if message.startswith(key) else f"{key}: {message}") from None
+        raise

@@ -18,13 +18,14 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from cg.config.schemas import TRAIN_PRECISIONS
 from cg.graph.blocks import BlockAdjacency
 from cg.model.gemm import bf16_gemm_native
 
 if TYPE_CHECKING:
     from cg.graph.build import KnowledgeGraph
 
-PRECISIONS = {"fp32": torch.float32, "bf16": torch.bfloat16}
+PRECISIONS = dict(zip(TRAIN_PRECISIONS, (torch.float32, torch.bfloat16), strict=True))
 
 
 def autocast(precision: str, device: torch.device) -> AbstractContextManager:

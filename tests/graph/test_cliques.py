@@ -8,7 +8,8 @@ import torch
 from cg.graph.adjacency import gcn_normalized_adjacency, gcn_normalized_parts
 from cg.graph.blocks import BlockAdjacency
 from cg.graph.build import build_graph, clique_order
-from cg.graph.edges import EdgeSpec, SameRoomEdges, build_edges, build_edges_and_cliques
+from cg.graph.edges import build_edges, build_edges_and_cliques
+from cg.graph.spec import EdgeSpec, SameRoomEdges
 from tests.conftest import compose_config
 
 
