@@ -48,6 +48,12 @@ def one_line(error: BaseException) -> str:
     return ": ".join(parts)
 
 
+def first_line(error: BaseException) -> str:
+    """The first line of the message (a library's further lines are detail), or the error's type if it has none."""
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
 def _fold(text: str) -> str:
     return " ".join(text.split())
 

@@ -13,7 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from cg.config.schemas import Config
-from cg.errors import ConfigError
+from cg.errors import ConfigError, first_line
 
 
 def validate(cfg: DictConfig) -> Config:
@@ -22,7 +22,7 @@ def validate(cfg: DictConfig) -> Config:
     try:
         plain = OmegaConf.to_container(task, resolve=True, throw_on_missing=True)
     except OmegaConfBaseException as error:
-        raise ConfigError(f"{_key(error)}: {_first_line(error)}") from None
+        raise ConfigError(f"{_key(error)}: {first_line(error)}") from None
     _check_finite(plain, "")
     try:
         merged = OmegaConf.merge(OmegaConf.structured(Config), plain)
@@ -54,16 +54,12 @@ def _describe(error: OmegaConfBaseException, plain: dict) -> str:
     key = _key(error)
     expected = _expected_type(key)
     if expected is None:
-        return f"{key}: not a key of this config group ({_first_line(error)})"
+        return f"{key}: not a key of this config group ({first_line(error)})"
     return f"{key}={_lookup(plain, key)!r}: expected {expected}"
 
 
 def _key(error: OmegaConfBaseException) -> str:
     return str(getattr(error, "full_key", "") or getattr(error, "key", "") or "config")
-
-
-def _first_line(error: BaseException) -> str:
-    return str(error).strip().splitlines()[0]
 
 
 def _expected_type(key: str) -> str | None:

@@ -21,6 +21,7 @@ import torch
 from numpy.lib import format as npy_format
 
 from cg.data.errors import DataError
+from cg.errors import first_line
 
 try:
     from numpy._core import multiarray as _multiarray
@@ -63,8 +64,7 @@ def load_tensors(path: str | Path) -> Any:
     except KeyError:  # torch's legacy format looked up the file's first bytes as its magic number
         raise DataError(f"{path}: not a torch file (an unknown format)") from None
     except (RuntimeError, EOFError, ValueError) as error:
-        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise DataError(f"{path}: not a torch file ({first})") from None
+        raise DataError(f"{path}: not a torch file ({first_line(error)})") from None
 
 
 def _rebuild_tensor(

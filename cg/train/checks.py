@@ -10,7 +10,7 @@ from hydra.errors import InstantiationException
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from cg.errors import ConfigError
+from cg.errors import ConfigError, first_line
 from cg.model.adapters import check_settings
 from cg.train.selection import candidates
 
@@ -80,6 +80,6 @@ def _build(node: DictConfig, key: str, device: str = "cpu") -> None:
         if isinstance(cause, ConfigError):
             raise cause from None
         if isinstance(cause, ValueError) or isinstance(cause, TypeError) and _ARGUMENTS.search(str(cause)):
-            message = str(cause).strip().splitlines()[0]
+            message = first_line(cause)
             raise ConfigError(message if message.startswith(key) else f"{key}: {message}") from None
         raise
