@@ -92,7 +92,7 @@ def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp
 @pytest.mark.parametrize("argv, absent", [
     (["sampling.k=-1"], ("torch", "mlflow")), (["train.precision=fp16"], ("torch", "mlflow")),
     (["edges.spec.same_room.mode=x"], ("torch", "mlflow")),
-    (["-m", "sampling.k=3,-1"], ("mlflow",)),  # k=3 passes the schema and is built (torch) before -1 is refused
+    (["-m", "sampling.k=3,-1"], ("torch", "mlflow")),  # every job's schema is checked before k=3's classes are built
 ], ids=["run", "precision", "edge option", "multirun"])
 def test_a_value_the_schema_refuses_is_refused_before_torch_and_mlflow_are_imported(argv, absent, tmp_path):
     """Hydra builds the multirun callback in every ``cg.run`` before the job's config is checked: MLflow

@@ -18,6 +18,16 @@ from cg.errors import ConfigError, first_line
 
 def validate(cfg: DictConfig) -> Config:
     """The typed, range-checked config; raises ``ConfigError`` naming the first bad key and value."""
+    checked = check_schema(cfg)
+    # building classes needs torch (~2 s to import): only for a config whose values the schema accepted
+    from cg.train.checks import check_builds  # noqa: PLC0415
+
+    check_builds(cfg)
+    return checked
+
+
+def check_schema(cfg: DictConfig) -> Config:
+    """``validate``'s checks that need no torch: the config against ``Config``, its numbers and its paths."""
     task = OmegaConf.masked_copy(cfg, [key for key in cfg if key != "hydra"])
     try:
         plain = OmegaConf.to_container(task, resolve=True, throw_on_missing=True)
@@ -30,10 +40,6 @@ def validate(cfg: DictConfig) -> Config:
         raise ConfigError(_describe(error, plain)) from None
     checked = OmegaConf.to_object(merged)
     checked.check()
-    # building classes needs torch (~2 s to import): only for a config whose values the schema accepted
-    from cg.train.checks import check_builds  # noqa: PLC0415
-
-    check_builds(cfg)
     return checked
 
 

@@ -19,10 +19,11 @@ class GridSweeper(BasicSweeper):
     each job composes its config again where it runs. At ~0.15 s a composition, the 540 jobs of
     ``+ablation=full`` spent ~80 s of a 2-worker grid in that check, with the workers idle. This one
     composes the first job, then that job with each other value of each swept key in place (17 configs
-    for the full grid), and runs the schema check (``cg.config.validation.validate``) on each: an unknown
-    option or key, a malformed value or one out of its range of any axis refuses the whole command before
-    any job runs, and before the multirun's MLflow parent run is opened (callbacks' ``on_jobs_checked``,
-    after the check). A failure that only a combination of values causes fails that job alone.
+    for the full grid), and checks each as ``cg.config.validation.validate`` does, the schema of all of them
+    first, then the classes they build: an unknown option or key, a malformed value or one out of its range
+    of any axis refuses the whole command before any job runs (a schema error before torch is imported),
+    and before the multirun's MLflow parent run is opened (callbacks' ``on_jobs_checked``, after the check).
+    A failure that only a combination of values causes fails that job alone.
     """
 
     def sweep(self, arguments: list[str]) -> Any:
@@ -49,30 +50,47 @@ class GridSweeper(BasicSweeper):
             raise ConfigError(f"hydra.launcher.n_jobs={workers!r}: expected an integer >= 1 (joblib's -N: all cores but N-1)")
 
     def check_jobs(self, jobs: Sequence[Sequence[str]]) -> None:
-        """Compose and check the first job, then it with each value no earlier check had, in its place."""
-        if not jobs:
-            return
-        first = list(jobs[0])
-        seen = {(i, item) for i, item in enumerate(first)}
-        self._check(first)
-        for overrides in jobs[1:]:
-            for i, item in enumerate(overrides):
-                if (i, item) not in seen:
-                    seen.add((i, item))
-                    self._check([*first[:i], item, *first[i + 1:]])
+        """Compose the first job, then it with each value no earlier job had, in its place; check every one
+        against the schema, then build their classes: a value the schema refuses answers before torch loads."""
+        from cg.config.validation import check_schema  # heavy: Hydra imports every plugin module in every process
 
-    def _check(self, overrides: list[str]) -> None:
-        from cg.config import ConfigError
-        from cg.config.validation import validate  # heavy: Hydra imports every plugin module in every process
-        from cg.errors import one_line
+        configs = [(overrides, self.hydra_context.config_loader.load_sweep_config(self.config, overrides))
+                   for overrides in _variants(jobs)]
+        for overrides, cfg in configs:
+            _check(check_schema, cfg, overrides)
+        from cg.train.checks import check_builds  # torch (~2 s): once every value has passed the schema
 
-        try:
-            validate(self.hydra_context.config_loader.load_sweep_config(self.config, overrides))
-        except ConfigError as error:
-            raise ConfigError(f"{one_line(error)} (in the multirun job {' '.join(overrides)})") from None
+        for overrides, cfg in configs:
+            _check(check_builds, cfg, overrides)
 
     def _jobs(self, arguments: list[str]) -> list[list[str]]:
         """Every job's overrides, in launch order, as the basic sweeper makes them."""
         parser = OverridesParser.create(config_loader=self.hydra_context.config_loader)
         (jobs,) = self.split_arguments(parser.parse_overrides([*self._parse_config(), *arguments]), None)
         return jobs
+
+
+def _variants(jobs: Sequence[Sequence[str]]) -> list[list[str]]:
+    """The first job, then for each (position, value) no earlier job had, the first job with it in place."""
+    if not jobs:
+        return []
+    first = list(jobs[0])
+    seen = set(enumerate(first))
+    variants = [first]
+    for overrides in jobs[1:]:
+        for i, item in enumerate(overrides):
+            if (i, item) not in seen:
+                seen.add((i, item))
+                variants.append([*first[:i], item, *first[i + 1:]])
+    return variants
+
+
+def _check(check, cfg, overrides: list[str]) -> None:
+    """``check(cfg)``, its ConfigError naming the job it came from."""
+    from cg.config import ConfigError
+    from cg.errors import one_line
+
+    try:
+        check(cfg)
+    except ConfigError as error:
+        raise ConfigError(f"{one_line(error)} (in the multirun job {' '.join(overrides)})") from None

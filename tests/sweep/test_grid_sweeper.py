@@ -49,7 +49,11 @@ def test_the_check_composes_the_first_job_and_each_other_value_once() -> None:
     ([["sampling.k=-1", "model=gcn"], ["sampling.k=5", "model=gcn"]], "sampling.k=-1: expected a finite value > 0"),
     ([["sampling.k=5", "model=gcn"], ["sampling.k=5", "model=mlp"], ["sampling.k=0", "model=gcn"]],
      "sampling.k=0: expected a finite value > 0"),  # the first job's value of model, the bad one of sampling.k
-], ids=["first job", "a later value"])
+    ([["model.net.in_dim=1024", "model=gcn"], ["model.net.in_dim=7", "model=gcn"]],
+     "model.net.in_dim=7: expected arch.dim=1024, the features' width"),  # only building the network refuses it
+    ([["model.net.in_dim=7", "sampling.k=5"], ["model.net.in_dim=7", "sampling.k=-1"]],
+     "sampling.k=-1: expected a finite value > 0"),  # every job's schema before the first job's classes
+], ids=["first job", "a later value", "a later value only a build refuses", "the schema of every job first"])
 def test_the_check_runs_the_schema_on_each_composed_config(jobs, message) -> None:
     with pytest.raises(ConfigError) as caught:
         _sweeper().check_jobs(jobs)
