@@ -89,17 +89,16 @@ def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp
     assert "mlflow" in loaded(tmp_path, "import cg.sweep.study", heavy)  # the check sees an import
 
 
-@pytest.mark.parametrize("argv, absent", [
-    (["sampling.k=-1"], ("torch", "mlflow")), (["train.precision=fp16"], ("torch", "mlflow")),
-    (["edges.spec.same_room.mode=x"], ("torch", "mlflow")),
-    (["-m", "sampling.k=3,-1"], ("torch", "mlflow")),  # every job's schema is checked before k=3's classes are built
+@pytest.mark.parametrize("argv", [
+    ["sampling.k=-1"], ["train.precision=fp16"], ["edges.spec.same_room.mode=x"],
+    ["-m", "sampling.k=3,-1"],  # every job's schema is checked before k=3's classes are built
 ], ids=["run", "precision", "edge option", "multirun"])
-def test_a_value_the_schema_refuses_is_refused_before_torch_and_mlflow_are_imported(argv, absent, tmp_path):
+def test_a_value_the_schema_refuses_is_refused_before_torch_and_mlflow_are_imported(argv, tmp_path):
     """Hydra builds the multirun callback in every ``cg.run`` before the job's config is checked: MLflow
     waits until a store is opened, and torch until the schema has accepted the values (the option names it
     checks against live in torch-free modules), so a bad value answers in under a second instead of 3-4."""
     code = f"import runpy; sys.argv = {['cg.run', *argv]!r}; runpy.run_module('cg.run', run_name='__main__')"
-    assert loaded(tmp_path, code, absent, expect=2) == []
+    assert loaded(tmp_path, code, ("torch", "mlflow"), expect=2) == []
 
 
 def test_a_value_only_a_built_class_refuses_is_refused_before_mlflow_is_imported(tmp_path):

@@ -19,9 +19,6 @@ from cg.errors import ConfigError, first_line
 def validate(cfg: DictConfig) -> Config:
     """The typed, range-checked config; raises ``ConfigError`` naming the first bad key and value."""
     checked = check_schema(cfg)
-    # building classes needs torch (~2 s to import): only for a config whose values the schema accepted
-    from cg.train.checks import check_builds  # noqa: PLC0415
-
     check_builds(cfg)
     return checked
 
@@ -41,6 +38,14 @@ def check_schema(cfg: DictConfig) -> Config:
     checked = OmegaConf.to_object(merged)
     checked.check()
     return checked
+
+
+def check_builds(cfg: DictConfig) -> None:
+    """``validate``'s checks that build classes (``cg.train.checks``), for a config the schema accepted."""
+    # building classes needs torch (~2 s to import): imported only once the schema has accepted the values
+    from cg.train.checks import check_builds as build  # noqa: PLC0415
+
+    build(cfg)
 
 
 def _check_finite(node: object, key: str) -> None:

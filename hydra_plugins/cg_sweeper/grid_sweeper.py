@@ -52,16 +52,14 @@ class GridSweeper(BasicSweeper):
     def check_jobs(self, jobs: Sequence[Sequence[str]]) -> None:
         """Compose the first job, then it with each value no earlier job had, in its place; check every one
         against the schema, then build their classes: a value the schema refuses answers before torch loads."""
-        from cg.config.validation import check_schema  # heavy: Hydra imports every plugin module in every process
+        # heavy: Hydra imports every plugin module in every process
+        from cg.config.validation import check_builds, check_schema
 
         configs = [(overrides, self.hydra_context.config_loader.load_sweep_config(self.config, overrides))
                    for overrides in _variants(jobs)]
-        for overrides, cfg in configs:
-            _check(check_schema, cfg, overrides)
-        from cg.train.checks import check_builds  # torch (~2 s): once every value has passed the schema
-
-        for overrides, cfg in configs:
-            _check(check_builds, cfg, overrides)
+        for check in (check_schema, check_builds):
+            for overrides, cfg in configs:
+                _check(check, cfg, overrides)
 
     def _jobs(self, arguments: list[str]) -> list[list[str]]:
         """Every job's overrides, in launch order, as the basic sweeper makes them."""

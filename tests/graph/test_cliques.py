@@ -1,7 +1,6 @@
 """Same-room cliques built as dense blocks: the same edges, weights and adjacency as the edge list."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
