@@ -78,15 +78,21 @@ def test_a_name_a_package_does_not_export_is_an_attribute_error(package):
     assert all(getattr(module, name) is not None for name in module.__all__)
 
 
+HEAVY = ("torch", "pandas", "mlflow", "optuna")
+
+
 @pytest.mark.parametrize("module", ["cg.run", "cg.sweep.__main__", "cg.rerun.__main__", "cg.report.__main__",
                                     "cg.predict.__main__"])
 def test_a_command_line_is_read_before_torch_and_mlflow_are_imported(module, tmp_path):
     """``--help`` and a bad argument or override answer in a second or two: the modules that run, sweep or
     rerun a job or read a store for the reports (torch, pandas, MLflow, Optuna: ~3-4 s) are imported once the
     command line is read."""
-    heavy = ("torch", "pandas", "mlflow", "optuna")
-    assert loaded(tmp_path, f"import {module}", heavy) == []
-    assert "mlflow" in loaded(tmp_path, "import cg.sweep.study", heavy)  # the check sees an import
+    assert loaded(tmp_path, f"import {module}", HEAVY) == []
+
+
+def test_the_import_check_sees_an_import(tmp_path):
+    """What makes the checks above able to fail: a module that imports the heavy ones is seen holding them."""
+    assert {"mlflow", "optuna", "pandas"} <= set(loaded(tmp_path, "import cg.sweep.study", HEAVY))
 
 
 @pytest.mark.parametrize("argv", [

@@ -9,15 +9,15 @@ from cg.report.per_object import artifact_csv
 ARTIFACT = "test_confusion.csv"
 
 
-def run_confusion(run_id: str) -> pd.DataFrame | None:
+def run_confusion(artifact_uri: str) -> pd.DataFrame | None:
     """``(R, R)`` counts of one run (rows the true room, columns the top-1 room); None without the artifact."""
-    return artifact_csv(run_id, ARTIFACT, index_col=0)
+    return artifact_csv(artifact_uri, ARTIFACT, index_col=0)
 
 
 def summed(runs: pd.DataFrame) -> tuple[pd.DataFrame | None, int]:
     """(the counts of ``runs`` (seeds) added cell by cell, rooms in the order of the first of ``runs`` with the
     artifact, then the others' by name; how many had it). Rooms a run lacks count 0 there."""
-    found = [c for c in (run_confusion(r) for r in runs["run_id"]) if c is not None] if not runs.empty else []
+    found = [c for c in map(run_confusion, runs["artifact_uri"]) if c is not None] if not runs.empty else []
     if not found:
         return None, 0
     total = found[0]

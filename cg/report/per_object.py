@@ -11,18 +11,20 @@ from mlflow.exceptions import MlflowException
 ARTIFACT = "test_per_object.csv"
 
 
-def artifact_csv(run_id: str, name: str, **read) -> pd.DataFrame | None:
-    """The CSV artifact ``name`` of one run (``read``: :func:`pandas.read_csv`'s options); None without it."""
+def artifact_csv(artifact_uri: str, name: str, **read) -> pd.DataFrame | None:
+    """The CSV artifact ``name`` of the run whose artifacts live at ``artifact_uri`` (the runs frame's column;
+    ``read``: :func:`pandas.read_csv`'s options); None without it. Read from there, not through ``runs:/``,
+    which asks the store for the run twice per file (a third of the main job's report)."""
     try:
-        text = mlflow.artifacts.load_text(f"runs:/{run_id}/{name}")
+        text = mlflow.artifacts.load_text(f"{artifact_uri.rstrip('/')}/{name}")
     except (MlflowException, OSError):  # an older run or a failed upload has no such artifact
         return None
     return pd.read_csv(io.StringIO(text), **read)
 
 
-def run_ap(run_id: str) -> pd.Series | None:
+def run_ap(artifact_uri: str) -> pd.Series | None:
     """``object -> AP`` of one run (objects scored several times, e.g. per image, averaged); None without the artifact."""
-    frame = artifact_csv(run_id, ARTIFACT, usecols=["object", "ap"])
+    frame = artifact_csv(artifact_uri, ARTIFACT, usecols=["object", "ap"])
     if frame is None:
         return None
     return frame.groupby("object")["ap"].mean()
@@ -30,7 +32,8 @@ def run_ap(run_id: str) -> pd.Series | None:
 
 def mean_ap(runs: pd.DataFrame) -> tuple[pd.Series, int]:
     """(``object -> AP`` averaged over ``runs`` (seeds) that have the artifact, sorted by object; how many had it)."""
-    found = [ap for ap in (run_ap(r) for r in sorted(runs["run_id"])) if ap is not None] if not runs.empty else []
+    uris = runs.sort_values("run_id")["artifact_uri"] if not runs.empty else []
+    found = [ap for ap in map(run_ap, uris) if ap is not None]
     if not found:
         return pd.Series(dtype=float), 0
     return average(found), len(found)

@@ -119,12 +119,10 @@ def consistent(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> 
     fewer), but a debugging run's ``train.epochs=20`` is."""
     if runs.empty:
         return runs
-    mask = pd.Series(True, index=runs.index)
-    for key, value in cell.params.items():
-        column = f"params.{key}"
-        if column in runs and not _free(key, free, cell):
-            mask &= runs[column].isna() | runs[column].astype(str).eq(value)
-    return runs[mask]
+    keys = [key for key in cell.params if f"params.{key}" in runs and not _free(key, free, cell)]
+    logged = runs[[f"params.{key}" for key in keys]]
+    wanted = pd.Series([cell.params[key] for key in keys], index=logged.columns, dtype=object)
+    return runs[(logged.isna() | logged.astype(str).eq(wanted)).all(axis=1)]
 
 
 def split(runs: pd.DataFrame, cell: Recipe, free: tuple[str, ...] = ()) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -136,9 +136,10 @@ def config_key(runs: pd.DataFrame) -> pd.Series:
     equal the seed in every run (interpolated from it, e.g. ``protocol.split.seed: ${seed}``) left out."""
     values = runs[[c for c in runs.columns if c.startswith("params.")]].fillna("").astype(str)
     seed = values.get("params.seed", pd.Series("", index=runs.index))
+    follows_seed = values.eq(seed, axis=0).all()
     columns = sorted(c for c in values.columns if c[7:] not in LABELS and c[7:].split(".")[0] not in PLACES
-                     and not values[c].eq(seed).all())
-    return values[columns].agg("\x1f".join, axis=1)
+                     and not follows_seed[c])
+    return pd.Series(["\x1f".join(row) for row in values[columns].to_numpy()], index=runs.index, dtype=object)
 
 
 def per_seed(runs: pd.DataFrame) -> pd.DataFrame:

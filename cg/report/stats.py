@@ -5,7 +5,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.stats import wilcoxon
 
 RESAMPLES = 10_000
 SEED = 0
@@ -41,6 +40,8 @@ def wilcoxon_signed_rank(diff: np.ndarray) -> tuple[float, float]:
     """
     if not np.any(diff != 0):
         return float("nan"), float("nan")
+    from scipy.stats import wilcoxon  # ~0.6 s: only for a report with a pair to test
+
     result = wilcoxon(diff, alternative="two-sided", zero_method="wilcox", method="auto")
     return float(result.statistic), float(result.pvalue)
 

@@ -14,12 +14,17 @@ from cg.train.inference import room_embeddings
 
 
 def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[str], n_objects: int):
-    """2-D t-SNE of node embeddings ``(n, D)`` coloured by room ``(n,)``; the last rows are the rooms (stars)."""
-    plt = _pyplot()
+    """2-D t-SNE of node embeddings ``(n, D)`` coloured by room ``(n,)``; the last rows are the rooms (stars).
+    Drawn without pyplot, as the evaluation's figures are: nothing to close, and no pyplot import per run."""
+    from matplotlib import colormaps
+
+    from cg.evaluate.figures import new_figure  # matplotlib (~0.5 s): only for a run that draws
+
     perplexity = min(30.0, max(2.0, (len(embeddings) - 1) / 3))
     points = tsne(embeddings, perplexity).numpy()
-    figure, axes = plt.subplots(figsize=(8, 7))
-    cmap = plt.get_cmap("tab20")
+    figure = new_figure(8, 7)
+    axes = figure.subplots()
+    cmap = colormaps["tab20"]
     for r, name in enumerate(room_names):
         mask = (rooms == r).numpy()
         mask_obj, mask_room = mask.copy(), mask.copy()
@@ -30,15 +35,6 @@ def tsne_figure(embeddings: torch.Tensor, rooms: torch.Tensor, room_names: list[
     axes.legend(fontsize=7, markerscale=1.5, loc="best", ncol=2)
     figure.tight_layout()
     return figure
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only, never a window
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def predictor_bundle(cfg, model, rooms: torch.Tensor, features) -> dict:
@@ -66,7 +62,6 @@ def log_training_artifacts(tracker, cfg, model, graph, setup, objects: torch.Ten
         rooms = torch.cat([graph.node_room, torch.arange(len(graph.room_nodes))])
         figure = tsne_figure(embeddings, rooms, setup.features.room_names, n)
         tracker.log_figure(figure, "tsne.png")
-        _pyplot().close(figure)
 
 
 @torch.no_grad()

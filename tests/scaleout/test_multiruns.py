@@ -11,7 +11,11 @@ import pytest
 from joblib import cpu_count
 from mlflow.tracking import MlflowClient
 
+from cg.report.confusions import summed
+from cg.report.per_object import mean_ap
+from cg.report.runs import load_runs
 from tests.cli import ROOT, User
+from tests.report.pages_store import log_confusion, log_run
 from tests.services import api
 
 
@@ -64,6 +68,24 @@ def test_a_parallel_ablation_then_the_report_entirely_over_http(file_server, tmp
     assert "_No runs at the paper setting._" in sampling
     assert "3 runs with the paper's other choices ran another configuration and are left out" in sampling
     assert "`train.epochs=10` (recipe: 300)" in sampling
+
+
+def test_the_report_reads_each_runs_artifacts_where_the_server_keeps_them(file_server):
+    """Per-object APs and confusion counts come from each run's ``artifact_uri`` (``mlflow-artifacts:``, the
+    server's), the runs' own files and no other run's."""
+    client = MlflowClient(file_server)
+    exp = client.create_experiment("artifacts_over_http")
+    first = log_run(client, exp, {"seed": "0"}, {}, (["cup", "fork"], [1.0, 0.5]))
+    second = log_run(client, exp, {"seed": "1"}, {}, (["cup", "fork"], [0.5, 0.25]))
+    log_confusion(client, first, [[1, 0], [2, 3]], ["kitchen", "bathroom"])
+    log_confusion(client, second, [[4, 1], [0, 5]], ["kitchen", "bathroom"])
+    runs = load_runs(file_server, "artifacts_over_http")
+    assert runs["artifact_uri"].str.startswith("mlflow-artifacts:").all()
+    ap, n = mean_ap(runs)
+    assert n == 2 and ap.to_dict() == {"cup": 0.75, "fork": 0.375}
+    assert mean_ap(runs[runs["run_id"] == second])[0].to_dict() == {"cup": 0.5, "fork": 0.25}
+    total, n = summed(runs)
+    assert n == 2 and total.to_numpy().tolist() == [[5, 1], [2, 8]]
 
 
 @pytest.mark.parametrize("launcher", ["parallel", "submitit_local"])
