@@ -6,6 +6,7 @@ from importlib import resources
 from pathlib import Path
 
 import yaml
+from tqdm import tqdm
 
 from cg.errors import UserError
 from cg.outputs import write_atomically
@@ -67,4 +68,9 @@ def _manifest(out: Path) -> set[str]:
 def build_reports(tracking_uri: str, experiment: str, out: Path) -> None:
     """Every page of ``experiment``'s runs in the store at ``tracking_uri``, written into ``out``."""
     given = inputs(tracking_uri, experiment)
-    write(out, [build(given) for build in BUILDERS], given)
+    pages = []  # ~40 s on the main job's store: a terminal sees which page is being built
+    with tqdm(BUILDERS, desc="cg.report", unit="page", disable=None) as bar:
+        for build in bar:
+            bar.set_postfix_str(build.__module__.rsplit(".", 1)[-1])
+            pages.append(build(given))
+    write(out, pages, given)

@@ -1,13 +1,21 @@
 """``cg.report --out DIR`` writes its own files and touches nothing else there."""
 from __future__ import annotations
 
+import fcntl
+import os
+import pty
+import struct
+import subprocess
+import sys
+import termios
+
 import pytest
 from mlflow.tracking import MlflowClient
 
 from cg.report import reports as report
 from cg.report.__main__ import main
 from cg.report.reports import BUILDERS, MANIFEST, inputs, write
-from tests.cli import User, one_line_error
+from tests.cli import ROOT, User, one_line_error
 from tests.report.test_report import log_run
 
 
@@ -91,3 +99,29 @@ def test_a_run_stopped_halfway_leaves_whole_files_and_a_folder_the_next_run_writ
     write(out, pages, given)  # not refused: the stopped run had claimed the new figure
     assert (out / "a_new.png").read_bytes() == b"a figure the first run did not write"
     assert set((out / MANIFEST).read_text().split()) == {p.name for p in out.iterdir()} - {MANIFEST}
+
+
+def test_in_a_terminal_the_command_shows_the_page_it_builds(store, tmp_path):
+    """A progress bar on the terminal's stderr, named after each page's builder; a log file gets none."""
+    out, (primary, replica) = tmp_path / "reports", pty.openpty()
+    fcntl.ioctl(replica, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))  # a window 120 columns wide
+    user = User(tmp_path)
+    argv = [sys.executable, "-m", "cg.report", "--out", str(out), "--tracking-uri", store]
+    with subprocess.Popen(argv, cwd=ROOT, env=user.env(), stdout=subprocess.DEVNULL, stderr=replica) as command:
+        os.close(replica)
+        seen = b""
+        while chunk := _read(primary):
+            seen += chunk
+    os.close(primary)
+    shown = seen.decode(errors="replace")
+    assert command.returncode == 0 and f"{len(BUILDERS)}/{len(BUILDERS)}" in shown
+    assert "cg.report: " in shown and all(build.__module__.rsplit(".", 1)[-1] in shown for build in BUILDERS)
+    piped = user.run(f"python -m cg.report --out {out} --tracking-uri {store}")
+    assert piped.stderr == ""
+
+
+def _read(fd: int) -> bytes:
+    try:
+        return os.read(fd, 4096)
+    except OSError:  # the command exited and closed the terminal's other end
+        return b""
