@@ -14,7 +14,7 @@ ARTIFACT = "test_per_object.csv"
 def artifact_csv(artifact_uri: str, name: str, **read) -> pd.DataFrame | None:
     """The CSV artifact ``name`` of the run whose artifacts live at ``artifact_uri`` (the runs frame's column;
     ``read``: :func:`pandas.read_csv`'s options); None without it. Read from there, not through ``runs:/``,
-    which asks the store for the run twice per file (a third of the main job's report)."""
+    which fetches the whole run (params, metrics, tags) from the store twice per file."""
     try:
         text = mlflow.artifacts.load_text(f"{artifact_uri.rstrip('/')}/{name}")
     except (MlflowException, OSError):  # an older run or a failed upload has no such artifact
