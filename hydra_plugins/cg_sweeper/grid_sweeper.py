@@ -54,12 +54,16 @@ class GridSweeper(BasicSweeper):
         against the schema, then build their classes: a value the schema refuses answers before torch loads."""
         # heavy: Hydra imports every plugin module in every process
         from cg.config.validation import check_builds, check_schema
+        from cg.errors import ConfigError, one_line
 
         configs = [(overrides, self.hydra_context.config_loader.load_sweep_config(self.config, overrides))
                    for overrides in _variants(jobs)]
         for check in (check_schema, check_builds):
             for overrides, cfg in configs:
-                _check(check, cfg, overrides)
+                try:
+                    check(cfg)
+                except ConfigError as error:
+                    raise ConfigError(f"{one_line(error)} (in the multirun job {' '.join(overrides)})") from None
 
     def _jobs(self, arguments: list[str]) -> list[list[str]]:
         """Every job's overrides, in launch order, as the basic sweeper makes them."""
@@ -82,13 +86,3 @@ def _variants(jobs: Sequence[Sequence[str]]) -> list[list[str]]:
                 variants.append([*first[:i], item, *first[i + 1:]])
     return variants
 
-
-def _check(check, cfg, overrides: list[str]) -> None:
-    """``check(cfg)``, its ConfigError naming the job it came from."""
-    from cg.config import ConfigError
-    from cg.errors import one_line
-
-    try:
-        check(cfg)
-    except ConfigError as error:
-        raise ConfigError(f"{one_line(error)} (in the multirun job {' '.join(overrides)})") from None
