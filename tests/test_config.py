@@ -156,6 +156,27 @@ def test_a_value_at_its_minimum_is_accepted(override, tmp_path):
     validate(compose_config(override.split(), tmp_path))
 
 
+@pytest.mark.parametrize("method", ["baseline", "zero_shot", "prototypes"])
+@pytest.mark.parametrize("override, message", [
+    ("model=sage +model.net.bogus=1", "unexpected keyword argument 'bogus'"),
+    ("model.net.in_dim=512", "model.net.in_dim=512: expected arch.dim=1024"),
+])
+def test_a_network_the_method_does_not_train_is_not_built(method, override, message, tmp_path):
+    """A method builds only the groups it reads (``method.groups``): a baseline, zero-shot or an adapter trains
+    no network, so a network its run never makes refuses nothing (nor costs the meta build's ~0.5 s of
+    imports); the same value refuses a graph's run."""
+    validate(compose_config([f"method={method}", *override.split()], tmp_path))
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        validate(compose_config(["method=clipgraphs", *override.split()], tmp_path))
+
+
+def test_a_split_the_method_does_not_read_is_not_built(tmp_path):
+    """A baseline's scores are fixed per object, whatever the split; the split's own refusal is a graph's."""
+    validate(compose_config(["method=baseline", "protocol.split.fold=3"], tmp_path))
+    with pytest.raises(ConfigError, match="needs protocol.split.folds"):
+        validate(compose_config(["method=zero_shot", "protocol.split.fold=3"], tmp_path))
+
+
 def test_debug_fast_is_short_and_logs_to_a_scratch_store_of_its_own(tmp_path):
     cfg = compose_config(["debug=fast"], tmp_path, quick=False)
     validate(cfg)

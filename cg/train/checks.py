@@ -19,10 +19,14 @@ _ARGUMENTS = re.compile(r"unexpected keyword argument|missing \d+ required")  # 
 
 
 def check_builds(cfg: DictConfig) -> None:
-    """The methods' settings, then the split and ``model.net`` built as their classes check their fields."""
+    """The methods' settings, then the split and ``model.net`` built as their classes check their fields, where
+    the method reads them (``method.groups``: a baseline builds neither, an adapter no network)."""
     check_methods(cfg)
-    _build(cfg.protocol.split, "protocol.split")  # the split needs the features to run, not to be built
-    if OmegaConf.select(cfg, "model.net") is not None:  # meta: no memory, no initialisation, ~5 ms
+    reads = set(cfg.method.groups)
+    if "protocol" in reads:  # the split needs the features to run, not to be built
+        _build(cfg.protocol.split, "protocol.split")
+    # meta: no memory, no initialisation, ~5 ms, but ~0.5 s of imports (sympy), which a training run pays anyway
+    if "model" in reads and OmegaConf.select(cfg, "model.net") is not None:
         check_network(cfg)
         _build(cfg.model.net, "model.net", "meta")
 
