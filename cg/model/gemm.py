@@ -77,7 +77,8 @@ class _OneDnnLinear(torch.autograd.Function):
         if ctx.needs_input_grad[0]:
             grad_x = _onednn(grad, weight.t().contiguous(), None)
         if ctx.needs_input_grad[1]:  # oneDNN wins only with x^T already contiguous: transposing costs more
-            grad_w = grad.t() @ x if x_t is None else _onednn(x_t, grad.t(), None).t()
+            # (out, in) as the weight is laid out: a transposed gradient would be copied again by autograd
+            grad_w = grad.t() @ x if x_t is None else _onednn(grad.t().contiguous(), x_t, None)
         if ctx.has_bias and ctx.needs_input_grad[2]:
             grad_b = grad.sum(0)
         return grad_x, grad_w, grad_b, None, None

@@ -50,6 +50,17 @@ def test_matches_f_linear(bias: bool, x_grad: bool, keep_transpose: bool, negati
             assert mine.shape == theirs.shape and torch.allclose(mine, theirs, atol=1e-5)
 
 
+@pytest.mark.parametrize("keep_transpose", [True, False])
+def test_the_weight_gradient_comes_in_the_weights_layout(keep_transpose: bool) -> None:
+    """Autograd copies a gradient whose strides differ from its parameter's into the parameter's layout, each
+    step (~0.6 ms for conv1's (256, 1024) weight, ~8 % of a text-graph step): the product writes it in place."""
+    x, weight, b = _inputs(True, False)
+    kwargs = {"x_t": x.t().contiguous()} if keep_transpose else {}
+    upstream = torch.randn(37, 11, generator=torch.Generator().manual_seed(1))
+    (grad,) = torch.autograd.grad(linear(x, weight, b, **kwargs), weight, upstream)
+    assert grad.stride() == weight.stride() and torch.allclose(grad, upstream.t() @ x, atol=1e-5)
+
+
 @pytest.mark.parametrize("native", [True, False])
 def test_bf16_under_autocast_runs_on_either_path_and_matches_f_linear(native: bool, monkeypatch) -> None:
     """oneDNN's bfloat16 kernels exist only on CPUs with bfloat16 instructions (it refuses the product on an
