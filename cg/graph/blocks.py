@@ -129,7 +129,7 @@ class BlockAdjacency:
         """``A @ h`` (or ``A^T @ h``) without autograd: ``(N, C) -> (N, C)``, in the blocks' dtype."""
         out = (self.rest_t if transpose else self.rest) @ h.to(self.rest.dtype)  # fresh: the blocks add into it
         h = h.to(self.dtype)
-        sorted_h = h if self.order is None else h[self.order]
+        sorted_h = h if self.order is None else h.index_select(0, self.order)
         blocks = self.blocks_t if transpose else self.blocks
         return self._add_blocks(out, ((s, b, sorted_h[s:s + len(b)]) for s, b in zip(self.starts, blocks)), self.dtype)
 
@@ -143,7 +143,7 @@ class BlockAdjacency:
         acc = out.to(dtype) if direct else out.new_zeros(out.shape, dtype=dtype)
         for start, lhs, rhs in products:
             acc[start:start + len(lhs)].addmm_(lhs, rhs)
-        return acc if direct else acc[self.inverse].add_(out)
+        return acc if direct else acc.index_select(0, self.inverse).add_(out)
 
     def matmul_rows(self, h: Tensor, rows: Tensor) -> Tensor:
         """``(A @ h)[rows]`` with a gradient for ``h``, at the cost of those rows only: ``h (N, C)``,

@@ -31,7 +31,7 @@ def _neighbours():
 
 
 def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
-    return t if rows is None else t[rows]
+    return t if rows is None else t.index_select(0, rows)  # whole rows at a time, unlike t[rows]
 
 
 def _number(value: object) -> bool:

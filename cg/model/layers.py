@@ -88,7 +88,7 @@ class PrecomputedGCNConv(torch.nn.Module):
         ``x`` transposed and contiguous, speeds up the weight gradient (see :func:`cg.model.gemm.linear`).
         """
         if adj is None:  # one GEMM: the bias and the activation run in its epilogue
-            x, x_t = (x, x_t) if rows is None else (x[rows], None)
+            x, x_t = (x, x_t) if rows is None else (x.index_select(0, rows), None)
             return linear(x, self.lin.weight, self.bias, x_t, negative_slope)
         h = propagate(adj, linear(x, self.lin.weight), adj_t, rows)
         h = h if self.bias is None else h + self.bias.to(h.dtype)  # a bfloat16 product stays bfloat16
