@@ -54,6 +54,7 @@ from cg.model.encoders import GCNEncoder
 from cg.model.gemm import bf16_gemm_native
 from cg.sweep.compose import compose_full, task_config
 from cg.train.loop import adam, loss_function, sampler_for, train_step
+from cg.train.memory import keep_freed_memory
 from cg.train.precision import autocast, lowered
 
 MAX_OUTPUT_DIFF, MAX_BF16_REL_DIFF = 1e-4, 0.05
@@ -287,6 +288,7 @@ def print_goals(records: list[dict]) -> None:
 def main(argv: Sequence[str] | None = None) -> list[dict]:
     """Run the benchmark at each scale, print the tables and the goals, return (and with --json write) the records."""
     args = parse_args(argv)
+    keep_freed_memory()  # as every cg.run job
     records = []
     for scale in args.scale:
         records.append(run_scale(args, scale))

@@ -56,7 +56,10 @@ def run(cfg: DictConfig, context: RunContext | None = None) -> float:
     validate(cfg)  # before MLflow is imported: a bad value answers ~3 s sooner
     from cg.tracking.callbacks import JOB_TAG  # noqa: PLC0415
     from cg.tracking.mlflow_run import RunContext, tracked_run  # noqa: PLC0415
+    from cg.train.memory import keep_freed_memory  # noqa: PLC0415
     from cg.train.precision import precision_note  # noqa: PLC0415
+
+    keep_freed_memory()
 
     if note := precision_note(cfg.train.precision):
         log.warning(note)
