@@ -25,7 +25,7 @@ def keep_freed_memory() -> bool:
         return False
     try:
         mallopt = ctypes.CDLL(None).mallopt  # the process's own symbols, the C library's among them
-    except (OSError, AttributeError):
+    except (OSError, AttributeError, TypeError):  # no such library, no mallopt in it, no CDLL(None) (Windows)
         return False
     return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_MB << 20)) and bool(mallopt(M_TRIM_THRESHOLD,
                                                                                     TRIM_THRESHOLD_MB << 20))
