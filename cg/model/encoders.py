@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cg.model.gemm import float32_rows
-from cg.model.layers import Dropout, PrecomputedGCNConv
+from cg.model.layers import Dropout, PrecomputedGCNConv, pick_rows
 
 if TYPE_CHECKING:
     from torch_geometric.data import Data
@@ -28,10 +28,6 @@ def _neighbours():
     from cg.model import neighbours
 
     return neighbours
-
-
-def _pick(t: torch.Tensor, rows: torch.Tensor | None) -> torch.Tensor:
-    return t if rows is None else t.index_select(0, rows)  # whole rows at a time, unlike t[rows]
 
 
 def _number(value: object) -> bool:
@@ -97,11 +93,11 @@ class _Stack(nn.Module):
     def forward(self, data: Data, rows: torch.Tensor | None = None) -> torch.Tensor:
         """``(n, out)`` embeddings, or with ``rows (S,)`` node ids ``(S, out)``: those rows only; the last
         layer computes just them (its propagation where the adjacency allows, then activation, dropout, head)."""
-        x = data.x if self.convs else _pick(data.x, rows)
+        x = data.x if self.convs else pick_rows(data.x, rows)
         for i, conv in enumerate(self.convs, 1):
             x = self.dropout(self.activated(conv, x, data, rows if i == len(self.convs) else None))
         out = _on_rows(self.head, x, rows)
-        return _pick(data.x, rows) + out if self.residual else out
+        return pick_rows(data.x, rows) + out if self.residual else out
 
 
 class GCNEncoder(_Stack):
@@ -140,7 +136,7 @@ class GATEncoder(_Stack):
     def propagate(self, conv, x, data, rows=None):
         edges = _of_graph(data, "gat_edges",
                           lambda d: _neighbours().dense_edges(d.edge_index, d.edge_weight, d.num_nodes))
-        return _pick(conv(x, edges), rows)
+        return pick_rows(conv(x, edges), rows)
 
 
 class SAGEEncoder(_Stack):
@@ -154,7 +150,7 @@ class SAGEEncoder(_Stack):
 
     def propagate(self, conv, x, data, rows=None):
         mean, mean_t, mean_x = _of_graph(data, "sage_mean", lambda d: _neighbours().mean_operators(d.edge_index, d.x))
-        return _pick(conv(x, mean, mean_t, mean_x if x is data.x else None), rows)
+        return pick_rows(conv(x, mean, mean_t, mean_x if x is data.x else None), rows)
 
 
 class MLPEncoder(_Stack):
@@ -164,7 +160,7 @@ class MLPEncoder(_Stack):
         return nn.Linear(in_dim, out_dim)
 
     def propagate(self, conv, x, data, rows=None):
-        return _on_rows(conv, _pick(x, rows), rows)  # no message passing: the rows depend on their own inputs only
+        return _on_rows(conv, pick_rows(x, rows), rows)  # no message passing: the rows depend on their own inputs only
 
 
 class PropagationEncoder(nn.Module):
@@ -192,7 +188,7 @@ class PropagationEncoder(nn.Module):
         for _ in range(self.hops - 1):
             h = data.adj @ h
         z = F.normalize(data.x, dim=1) + self.mix * F.normalize(h, dim=1)
-        return _pick(z, rows)
+        return pick_rows(z, rows)
 
 
 class RoomNodeEncoder(PropagationEncoder):
@@ -216,5 +212,5 @@ class RoomNodeEncoder(PropagationEncoder):
         # one-hot rows (all zero for object nodes) times the offsets: its backward is one small product,
         # where indexing's deterministic backward costs tens of milliseconds a step
         with float32_rows(rows, z):
-            one_hot = (_pick(slot, rows)[:, None] == torch.arange(len(self.offset))).to(z.dtype)
+            one_hot = (pick_rows(slot, rows)[:, None] == torch.arange(len(self.offset))).to(z.dtype)
             return z + one_hot @ self.offset

@@ -30,6 +30,13 @@ class _CsrMatmul(torch.autograd.Function):
         return None, None, adj_t @ grad
 
 
+def pick_rows(t: Tensor, rows: Tensor | None) -> Tensor:
+    """``t[rows]`` ``(S, C)`` of ``t (N, C)`` (all of ``t`` where ``rows`` is None), as ``index_select``: whole
+    rows copied, and added in the backward, where ``t[rows]`` goes element by element (~5x slower both ways for
+    1024-d rows; the same sums in the same order)."""
+    return t if rows is None else t.index_select(0, rows)
+
+
 def propagate(adj: Tensor, h: Tensor, adj_t: Tensor | None = None, rows: Tensor | None = None) -> Tensor:
     """``adj @ h`` with a gradient for ``h`` only: ``(N, M) @ (M, C) -> (N, C)``; with ``rows (S,)`` node
     ids, ``(adj @ h)[rows]`` ``(S, C)`` (a :class:`~cg.graph.blocks.BlockAdjacency` computes only those).
@@ -41,7 +48,9 @@ def propagate(adj: Tensor, h: Tensor, adj_t: Tensor | None = None, rows: Tensor 
     transposes ``adj`` each call - correct, but slow.
     """
     if rows is not None:
-        return adj.matmul_rows(h, rows) if isinstance(adj, BlockAdjacency) else propagate(adj, h, adj_t)[rows]
+        if isinstance(adj, BlockAdjacency):
+            return adj.matmul_rows(h, rows)
+        return pick_rows(propagate(adj, h, adj_t), rows)
     if getattr(adj, "layout", None) == torch.sparse_csr:
         return _CsrMatmul.apply(adj, adj_t, h)
     return adj @ h
@@ -88,7 +97,7 @@ class PrecomputedGCNConv(torch.nn.Module):
         ``x`` transposed and contiguous, speeds up the weight gradient (see :func:`cg.model.gemm.linear`).
         """
         if adj is None:  # one GEMM: the bias and the activation run in its epilogue
-            x, x_t = (x, x_t) if rows is None else (x.index_select(0, rows), None)
+            x, x_t = (x, x_t) if rows is None else (pick_rows(x, rows), None)
             return linear(x, self.lin.weight, self.bias, x_t, negative_slope)
         h = propagate(adj, linear(x, self.lin.weight), adj_t, rows)
         h = h if self.bias is None else h + self.bias.to(h.dtype)  # a bfloat16 product stays bfloat16

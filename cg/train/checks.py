@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from cg.errors import ConfigError, first_line
 from cg.model.adapters import check_settings
+from cg.tracking.params import read_groups
 from cg.train.selection import candidates
 
 ADAPTER_METHODS = "method=prototypes|wise|cache"
@@ -22,7 +23,7 @@ def check_builds(cfg: DictConfig) -> None:
     """The methods' settings, then the split and ``model.net`` built as their classes check their fields, where
     the method reads them (``method.groups``: a baseline builds neither, an adapter no network)."""
     check_methods(cfg)
-    reads = set(cfg.method.groups)
+    reads = read_groups(cfg)
     if "protocol" in reads:  # the split needs the features to run, not to be built
         _build(cfg.protocol.split, "protocol.split")
     # meta: no memory, no initialisation, ~5 ms, but ~0.5 s of imports (sympy), which a training run pays anyway
