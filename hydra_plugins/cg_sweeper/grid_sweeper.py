@@ -40,7 +40,7 @@ class GridSweeper(BasicSweeper):
     def check_settings(self) -> None:
         """This sweeper's batch size and the launcher's worker count, which the plugins check only once the
         parent run exists (joblib's ValueError, submitit's bare assertion)."""
-        from cg.config import ConfigError
+        from cg.errors import ConfigError
 
         batch = self.max_batch_size
         if batch is not None and not (isinstance(batch, int) and batch >= 1):
