@@ -66,8 +66,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def two_cores() -> tuple[int, int]:
     cores = sorted(os.sched_getaffinity(0))
     if len(cores) < 2:
-        raise SystemExit(f"ab_grid: needs 2 cores to run the sides side by side; this process may use {len(cores)}")
+        refuse(f"needs 2 cores to run the sides side by side; this process may use {len(cores)}")
     return cores[0], cores[1]
+
+
+def refuse(message: str) -> None:
+    """Bad input: one line on stderr, exit code 2."""
+    print(f"ab_grid: {message}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def git(*args: str, cwd: Path = ROOT) -> str:
@@ -88,7 +94,11 @@ def checked_out(sides: Sequence[Side], tmp: Path) -> Iterator[None]:
         for side in sides:
             if side.ref is not None:
                 side.checkout = tmp / f"checkout-{side.name}"
-                git("worktree", "add", "--detach", "--quiet", str(side.checkout), side.ref)
+                try:
+                    git("worktree", "add", "--detach", "--quiet", str(side.checkout), side.ref)
+                except subprocess.CalledProcessError as error:
+                    lines = error.stderr.strip().splitlines() or ["git worktree add failed"]
+                    refuse(f"--{side.name} {side.ref}: not a commit of {ROOT} ({lines[-1]})")
                 made.append(side.checkout)
             side.commit = checkout_commit(side.checkout)
         yield

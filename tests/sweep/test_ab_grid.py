@@ -57,6 +57,15 @@ def test_a_setting_that_moves_results_fails_the_comparison(real_data, tmp_path) 
     assert "differs: " in done.stdout and done.stdout.splitlines()[-1] == "NOT the same: see above"
 
 
+def test_a_ref_that_names_no_commit_is_one_line_and_leaves_no_worktree(tmp_path) -> None:
+    before = _worktrees()
+    done = subprocess.run([sys.executable, str(SCRIPT), "--a", "HEAD", "--b", "no-such-ref", *SLICE], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stdout == ""
+    assert len(done.stderr.splitlines()) == 1 and done.stderr.startswith("ab_grid: --b no-such-ref: not a commit of ")
+    assert _worktrees() == before  # side a's worktree, made first, is removed too
+
+
 def test_a_side_that_failed_ran_no_job_or_ran_other_code_is_named(monkeypatch) -> None:
     spec = importlib.util.spec_from_file_location("ab_grid", SCRIPT)
     module = importlib.util.module_from_spec(spec)
