@@ -31,6 +31,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NoReturn
 
 ROOT = Path(__file__).resolve().parents[1]
 SAME_METRICS = ROOT / "benchmarks" / "same_metrics.py"
@@ -70,7 +71,7 @@ def two_cores() -> tuple[int, int]:
     return cores[0], cores[1]
 
 
-def refuse(message: str) -> None:
+def refuse(message: str) -> NoReturn:
     """Bad input: one line on stderr, exit code 2."""
     print(f"ab_grid: {message}", file=sys.stderr)
     raise SystemExit(2)
