@@ -10,8 +10,9 @@ and b's wall time over a's, then ``benchmarks/same_metrics.py``'s comparison of 
 The side that finishes first leaves the other the machine to itself for the rest: the slower side's time
 is a little flattering, so the ratio understates a difference, never invents one.
 
-Every job run records the commit of the code it ran (``cg.commit``): a side whose jobs name another
-commit than its own ran the wrong code, and fails the comparison. Exits 1 when a side fails, ran the wrong
+Every job run records the commit of the code it ran (``cg.commit``, ``cg.tracking.mlflow_run.git_commit``): a
+side whose jobs name another commit than the one its checkout holds ran the wrong code, and fails the
+comparison. Run it in the project's environment (``source scripts/env.sh``), as the other benchmarks. Exits 1 when a side fails, ran the wrong
 code, or any job's results differ.
 
     python benchmarks/ab_grid.py --a HEAD~1                          # HEAD~1 against this checkout, 18 jobs
@@ -33,10 +34,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NoReturn
 
+from cg.tracking.callbacks import COMMIT_ENV, PARENT_RUN_ENV
+from cg.tracking.mlflow_run import git_commit
+
 ROOT = Path(__file__).resolve().parents[1]
 SAME_METRICS = ROOT / "benchmarks" / "same_metrics.py"
 # what the tool's own environment must not pass on: each side's code, store and parent run are its own
-SIDE_UNSET = ("PYTHONPATH", "MLFLOW_TRACKING_URI", "CG_COMMIT", "CG_PARENT_RUN_ID")
+SIDE_UNSET = ("PYTHONPATH", "MLFLOW_TRACKING_URI", COMMIT_ENV, PARENT_RUN_ENV)
 
 
 @dataclass
@@ -81,12 +85,6 @@ def git(*args: str, cwd: Path = ROOT) -> str:
     return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip()
 
 
-def checkout_commit(checkout: Path) -> str:
-    """What a job run from ``checkout`` records as ``cg.commit``: HEAD, ``-dirty`` with tracked changes."""
-    return git("rev-parse", "HEAD", cwd=checkout) + ("-dirty" if git("status", "--porcelain", "--untracked-files=no",
-                                                                       cwd=checkout) else "")
-
-
 @contextmanager
 def checked_out(sides: Sequence[Side], tmp: Path) -> Iterator[None]:
     """Each side with a ref in a detached worktree of its own under ``tmp``, removed on the way out."""
@@ -101,7 +99,7 @@ def checked_out(sides: Sequence[Side], tmp: Path) -> Iterator[None]:
                     lines = error.stderr.strip().splitlines() or ["git worktree add failed"]
                     refuse(f"--{side.name} {side.ref}: not a commit of {ROOT} ({lines[-1]})")
                 made.append(side.checkout)
-            side.commit = checkout_commit(side.checkout)
+            side.commit = git_commit(side.checkout)  # what the side's jobs record as cg.commit
         yield
     finally:
         for path in made:

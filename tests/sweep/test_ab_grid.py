@@ -18,11 +18,13 @@ pytestmark = pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2 or not (ROOT / 
                                 reason="needs 2 cores and a git checkout")
 
 
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}  # as after `source scripts/env.sh`
+
+
 def _ab(tmp_path, *args: str) -> tuple[subprocess.CompletedProcess, dict]:
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # as from a plain shell
     done = subprocess.run([sys.executable, str(SCRIPT), "--a", "HEAD", "--b", "HEAD", "--json",
                            str(tmp_path / "ab.json"), *args, *SLICE], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=600, env=env)
+                          timeout=600, env=ENV)
     return done, json.loads((tmp_path / "ab.json").read_text())
 
 
@@ -60,7 +62,7 @@ def test_a_setting_that_moves_results_fails_the_comparison(real_data, tmp_path) 
 def test_a_ref_that_names_no_commit_is_one_line_and_leaves_no_worktree(tmp_path) -> None:
     before = _worktrees()
     done = subprocess.run([sys.executable, str(SCRIPT), "--a", "HEAD", "--b", "no-such-ref", *SLICE], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=120, env=ENV)
     assert done.returncode == 2 and done.stdout == ""
     assert len(done.stderr.splitlines()) == 1 and done.stderr.startswith("ab_grid: --b no-such-ref: not a commit of ")
     assert _worktrees() == before  # side a's worktree, made first, is removed too
