@@ -9,6 +9,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from cg.config import ConfigError
+from cg.config.schemas import Config
 from cg.config.validation import validate
 from cg.graph.build import edge_spec
 from cg.train.loop import loss_function
@@ -36,6 +37,17 @@ def test_every_option_composes(group, option, tmp_path):
         edge_spec(cfg.edges)
     if group == "encoder":
         assert callable(instantiate(cfg.encoder.source))
+
+
+def test_a_check_leaves_nothing_behind_for_the_next(tmp_path):
+    """The schema is built once per process: a config's keys and values must not reach the next config's check."""
+    gat = validate(compose_config(["model=gat", "train.lr=0.5"], tmp_path))
+    cfg = compose_config(["model=gcn"], tmp_path)
+    plain = OmegaConf.to_container(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True)
+    gcn = validate(cfg)
+    assert "heads" in gat.model.net and gat.train.lr == 0.5
+    assert gcn == OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), plain))
+    assert "heads" not in gcn.model.net and gcn.train.lr != 0.5
 
 
 def _check_loss_function(cfg):

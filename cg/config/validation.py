@@ -6,6 +6,7 @@ width against ``arch.dim``) run where the data is loaded, still before a run is 
 """
 from __future__ import annotations
 
+import functools
 import math
 import typing
 
@@ -32,12 +33,19 @@ def check_schema(cfg: DictConfig) -> Config:
         raise ConfigError(f"{_key(error)}: {first_line(error)}") from None
     _check_finite(plain, "")
     try:
-        merged = OmegaConf.merge(OmegaConf.structured(Config), plain)
+        merged = OmegaConf.merge(_schema(), plain)
     except OmegaConfBaseException as error:
         raise ConfigError(_describe(error, plain)) from None
     checked = OmegaConf.to_object(merged)
     checked.check()
     return checked
+
+
+@functools.cache
+def _schema() -> DictConfig:
+    """``Config`` as an OmegaConf node, built once per process: ~12 ms, a third of a grid job's check.
+    ``OmegaConf.merge`` works on a copy of its first argument, so no check changes what the next one sees."""
+    return OmegaConf.structured(Config)
 
 
 def check_builds(cfg: DictConfig) -> None:

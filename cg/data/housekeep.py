@@ -72,17 +72,20 @@ def housekeep_annotations() -> HousekeepAnnotations:
 
 def housekeep_split() -> dict[str, list[str]]:
     """Housekeep's object split ``{"train": 110, "val": 27, "test": 132 names}``, a partition of ``objects()``."""
-    raw = yaml.safe_load(require(SPLITS_FILE).read_text(encoding="utf-8"))
+    # libyaml's safe loader where PyYAML has it: the same values, a tenth of the pure-Python parser's ~5 ms a job
+    safe_loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    try:
+        raw = yaml.load(require(SPLITS_FILE).read_text(encoding="utf-8"), Loader=safe_loader)  # noqa: S506 (a safe one)
+    except yaml.YAMLError as error:
+        raise DataError(f"{SPLITS_FILE}: expected plain YAML ({' '.join(str(error).split())})") from None
     splits = _fields(raw.get("objects") if isinstance(raw, Mapping) else None, f"{SPLITS_FILE} 'objects'", SPLIT_NAMES)
     result = {split: [str(name) for name in splits[split]] for split in SPLIT_NAMES}
-    named = [name for split in SPLIT_NAMES for name in result[split]]
-    unknown = sorted(set(named) - set(loaders.objects()))
-    repeated = sorted({name for name in named if named.count(name) > 1})
-    missing = sorted(set(loaders.objects()) - set(named))
-    if unknown or repeated or missing:
+    named, known = [name for split in SPLIT_NAMES for name in result[split]], set(loaders.objects())
+    unknown, twice, missing = sorted(set(named) - known), loaders.repeated(named), sorted(known - set(named))
+    if unknown or twice or missing:
         raise DataError(
             f"{SPLITS_FILE}: expected every object in exactly one split; "
-            f"unknown objects {unknown}, in two splits {repeated}, in none {missing}"
+            f"unknown objects {unknown}, in two splits {twice}, in none {missing}"
         )
     return result
 
@@ -132,8 +135,9 @@ def _order(names: list[str], canonical: list[str], where: str, field: str, allow
     position = {normalise_name(name): i for i, name in enumerate(names)}
     if len(position) != len(names):
         raise DataError(f"{where}: field {field!r} repeats a name (after normalising case and spaces)")
-    missing = [name for name in canonical if normalise_name(name) not in position]
-    extra = sorted(set(position) - {normalise_name(name) for name in canonical})
+    wanted = [normalise_name(name) for name in canonical]
+    missing = [name for name, key in zip(canonical, wanted) if key not in position]
+    extra = sorted(set(position) - set(wanted))
     if missing or (extra and not allow_extra):
         raise DataError(f"{where}: field {field!r} lacks {missing} and has unexpected {extra}")
-    return np.array([position[normalise_name(name)] for name in canonical], dtype=np.int64)
+    return np.array([position[key] for key in wanted], dtype=np.int64)

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Mapping
+from collections import Counter
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -163,10 +164,14 @@ def _name_list(rel_path: str) -> list[str]:
     blank = [i + 1 for i, name in enumerate(names) if not name.strip()]
     if blank:
         raise DataError(f"{rel_path}: lines {blank} are blank, expected one name per line")
-    repeated = sorted({name for name in names if names.count(name) > 1})
-    if repeated:
-        raise DataError(f"{rel_path}: names {repeated} occur more than once, expected each once")
+    if twice := repeated(names):
+        raise DataError(f"{rel_path}: names {twice} occur more than once, expected each once")
     return names
+
+
+def repeated(names: Iterable[str]) -> list[str]:
+    """The names that occur more than once, sorted (a count per name: every job reads the lists ~15 times)."""
+    return sorted(name for name, count in Counter(names).items() if count > 1)
 
 
 def _matrix(rel_path: str, rows: int) -> torch.Tensor:

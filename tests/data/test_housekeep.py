@@ -82,3 +82,17 @@ def test_an_object_in_two_splits_is_refused(data_env: Path, monkeypatch: pytest.
     monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel == housekeep.SPLITS_FILE else real(rel))
     with pytest.raises(DataError, match=rf"in two splits \['{split['train'][0]}'\], in none \[\]"):
         housekeep_split()
+
+
+@pytest.mark.parametrize("text, message", [
+    ("objects: !!python/object/apply:os.getpid []\n", "could not determine a constructor for the tag"),
+    ("objects: [train\n", "while parsing a flow sequence"),
+], ids=["python-tag", "unclosed"])
+def test_a_split_file_that_is_not_plain_yaml_is_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch,
+                                                        tmp_path: Path, text: str, message: str) -> None:
+    fake = tmp_path / "splits.yaml"
+    fake.write_text(text)
+    real = housekeep.require
+    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel == housekeep.SPLITS_FILE else real(rel))
+    with pytest.raises(DataError, match=rf"^housekeep/amt_data/splits.yaml: expected plain YAML \(.*{message}"):
+        housekeep_split()

@@ -31,6 +31,21 @@ def test_names(data_env: Path) -> None:
     assert len(rooms()) == 17 and rooms()[0] == "bathroom" and rooms()[-1] == "utility_room"
 
 
+@pytest.mark.parametrize("lines, message", [
+    (["sofa", "mug", "sofa", "lamp", "mug", "mug"], r"names \['mug', 'sofa'\] occur more than once"),
+    (["sofa", "", "lamp"], r"lines \[2\] are blank"),
+], ids=["repeated", "blank"])
+def test_a_name_list_with_a_repeated_or_blank_name_is_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               tmp_path: Path, lines, message) -> None:
+    fake = tmp_path / "rooms.txt"
+    fake.write_text("\n".join(lines) + "\n")
+    real = loaders.require
+    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.ROOMS_FILE else real(rel))
+    with pytest.raises(DataError, match=rf"clipgraphs/rooms.txt: {message}"):
+        rooms()
+    assert loaders.repeated(["a", "b", "c"]) == [] and loaders.repeated(["b", "a", "b", "a", "b"]) == ["a", "b"]
+
+
 def test_ground_truth(data_env: Path) -> None:
     truth = ground_truth()
     assert list(truth) == objects() and set(truth.values()) <= set(rooms())
