@@ -1,29 +1,27 @@
 """Seconds per CLIPGraphs training epoch at the paper's scale and larger: the harness in float32 and in
 bfloat16 vs PyG's default path vs a dense adjacency, in one run.
 
-Builds a generated graph with the paper's counts (269 objects x 15 image nodes, 17 rooms, 1024-d
-features), or ``--scale S`` times the images per object (S=10: 150 per object, 40,367 nodes, ~100 M
-same-room edges), through the harness's own ``build_graph`` and ``conf/edges/paper.yaml`` (random
-soft scores stand in for Housekeep's), then times the harness's own epoch (``cg.train.loop.train_step``:
-forward, room-anchor sampling, the paper's loss, backward, Adam) with these ways of running the
-``model=gcn`` network, all from the same initial weights:
+A generated graph with the paper's counts (269 objects x 15 image nodes, 17 rooms, 1024-d features), or
+``--scale S`` times the images per object (S=10: 40,367 nodes, ~100 M same-room edges), built by the
+harness's ``build_graph`` with ``conf/edges/paper.yaml`` (random soft scores stand in for Housekeep's).
+Each variant runs the harness's epoch (``cg.train.loop.train_step``: forward, room-anchor sampling, the
+paper's loss, backward, Adam) on the ``model=gcn`` network, all from the same initial weights:
 
-  fp32     what ``cg.run`` uses: the normalised adjacency once per graph, its same-room cliques built
-           straight into dense blocks (``cg.graph.cliques``, ``cg.graph.blocks``), conv1's ``adj @ x``
-           once, the layers' products on oneDNN (``cg.model.gemm``), ``cg.model.layers.Dropout``, the
-           last propagation on the sampled rows only
+  fp32     what ``cg.run`` uses: the normalised adjacency once per graph, its same-room cliques as dense
+           blocks (``cg.graph.cliques``, ``cg.graph.blocks``), conv1's ``adj @ x`` once, the layers'
+           products on oneDNN (``cg.model.gemm``), ``cg.model.layers.Dropout``, the last propagation on
+           the sampled rows only
   bf16     the same with ``train.precision=bf16`` (``cg.train.precision``)
   csr      fp32 without dense blocks: the whole adjacency as one CSR matrix (transpose kept)
   dense    the adjacency as a dense (N, N) matrix in every layer, ``nn.Dropout``
   pyg      ``GCNConv(normalize=True, add_self_loops=False)`` on the edge list, ``nn.Dropout``: PyG's
            default path, normalising and scattering over every edge in every forward
 
-csr, dense and pyg need the edge list (108 M edges at S=10): they run only where their estimated
-memory fits ``--memory-gb``, and are reported as null otherwise. All share the rest of the step
-(sampler, loss, fused Adam). Per scale it prints the mean s/epoch (the goals' measure), median, min,
-ratios, the max |output - pyg| (eval mode, same weights), bf16's largest output difference from fp32
-relative to the output's largest value, and the peak RSS of the harness's part and of the whole scale.
-Several scales in one run are compared with the first.
+csr, dense and pyg need the edge list (108 M edges at S=10): each runs only where its estimated memory
+fits ``--memory-gb`` (null otherwise). Per scale it prints the mean s/epoch (the goals' measure), median,
+min, ratios, the max |output - pyg| (eval mode, same weights), bf16's largest output difference from fp32
+relative to the output's largest value, and the peak RSS of the harness's part and of the whole scale;
+several scales in one run are compared with the first.
 
     python benchmarks/gcn_epoch.py                            # paper scale, ~40 s
     python benchmarks/gcn_epoch.py --scale 1 10 --json out.json
