@@ -12,8 +12,8 @@ is a little flattering, so the ratio understates a difference, never invents one
 
 Every job run records the commit of the code it ran (``cg.commit``, ``cg.tracking.mlflow_run.git_commit``): a
 side whose jobs name another commit than the one its checkout holds ran the wrong code, and fails the
-comparison. Run it in the project's environment (``source scripts/env.sh``), as the other benchmarks. Exits 1 when a side fails, ran the wrong
-code, or any job's results differ.
+comparison. Run it in the project's environment (``source scripts/env.sh``), as the other benchmarks.
+Exits 1 when a side fails, ran the wrong code, or any job's results differ.
 
     python benchmarks/ab_grid.py --a HEAD~1                          # HEAD~1 against this checkout, 18 jobs
     python benchmarks/ab_grid.py --a main --b HEAD loss=triplet edges=paper,binary

@@ -23,6 +23,8 @@ ANNOTATIONS_FILE = "housekeep/amt_data/data.npy"
 SPLITS_FILE = "housekeep/amt_data/splits.yaml"
 SCORE_NAMES = ("glove-cm", "roberta-cm", "zs-mlm")
 SPLIT_NAMES = ("train", "val", "test")
+# libyaml's safe loader where PyYAML was built with it: the same values in a tenth of the pure-Python one's ~5 ms
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 @dataclass(frozen=True)
@@ -72,16 +74,15 @@ def housekeep_annotations() -> HousekeepAnnotations:
 
 def housekeep_split() -> dict[str, list[str]]:
     """Housekeep's object split ``{"train": 110, "val": 27, "test": 132 names}``, a partition of ``objects()``."""
-    # libyaml's safe loader where PyYAML has it: the same values, a tenth of the pure-Python parser's ~5 ms a job
-    safe_loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
-        raw = yaml.load(require(SPLITS_FILE).read_text(encoding="utf-8"), Loader=safe_loader)  # noqa: S506 (a safe one)
+        raw = yaml.load(require(SPLITS_FILE).read_text(encoding="utf-8"), Loader=_SAFE_LOADER)  # noqa: S506 (safe)
     except yaml.YAMLError as error:
         raise DataError(f"{SPLITS_FILE}: expected plain YAML ({' '.join(str(error).split())})") from None
     splits = _fields(raw.get("objects") if isinstance(raw, Mapping) else None, f"{SPLITS_FILE} 'objects'", SPLIT_NAMES)
     result = {split: [str(name) for name in splits[split]] for split in SPLIT_NAMES}
-    named, known = [name for split in SPLIT_NAMES for name in result[split]], set(loaders.objects())
-    unknown, twice, missing = sorted(set(named) - known), loaders.repeated(named), sorted(known - set(named))
+    named = [name for split in SPLIT_NAMES for name in result[split]]
+    known, found = set(loaders.objects()), set(named)
+    unknown, twice, missing = sorted(found - known), loaders.repeated(named), sorted(known - found)
     if unknown or twice or missing:
         raise DataError(
             f"{SPLITS_FILE}: expected every object in exactly one split; "
