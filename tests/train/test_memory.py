@@ -14,9 +14,11 @@ from cg.train.memory import keep_freed_memory
 from tests.conftest import ROOT, compose_config
 
 # a step's pattern through the C library's malloc, as torch's CPU allocator calls it: ten 3 MB blocks written,
-# then all freed; the page faults of three such steps after a first
+# then all freed; the page faults of three such steps after a first, with or without the fix set first. Each
+# count comes from a fresh process: after steps run with glibc's defaults, its threshold has already risen past
+# 3 MB by itself, and a fix that set the wrong parameter would look as good as the right one.
 STEPS = """
-import ctypes, json, resource
+import ctypes, json, resource, sys
 from cg.train.memory import keep_freed_memory
 
 libc = ctypes.CDLL(None)
@@ -33,9 +35,8 @@ def faults(size=3 << 20):
             libc.free(block)
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - start
 
-default = faults()
-kept = keep_freed_memory()
-print(json.dumps({"default": default, "kept": kept, "after": faults()}))
+kept = keep_freed_memory() if sys.argv[1] == "kept" else None
+print(json.dumps({"kept": kept, "faults": faults()}))
 """
 
 
@@ -43,13 +44,16 @@ def test_the_blocks_a_step_frees_are_there_for_the_next_without_faulting_their_p
     if not hasattr(ctypes.CDLL(None), "mallopt"):
         pytest.skip("no mallopt in this C library")
     env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
-    done = subprocess.run([sys.executable, "-c", STEPS], capture_output=True, text=True, env=env, timeout=120)
-    assert done.returncode == 0, done.stderr[-3000:]
-    counts = json.loads(done.stdout.splitlines()[-1])
-    assert counts["kept"] is True
+    counts = {}
+    for setting in ("default", "kept"):
+        done = subprocess.run([sys.executable, "-c", STEPS, setting], capture_output=True, text=True, env=env,
+                              timeout=120)
+        assert done.returncode == 0, done.stderr[-3000:]
+        counts[setting] = json.loads(done.stdout.splitlines()[-1])
+    assert counts["kept"]["kept"] is True
     # by default, each step faults its 30 MB (7,680 pages of 4 KB) back in
-    assert counts["default"] > 3 * 7000, counts
-    assert counts["after"] < counts["default"] / 20, counts
+    assert counts["default"]["faults"] > 3 * 7000, counts
+    assert counts["kept"]["faults"] < counts["default"]["faults"] / 20, counts
 
 
 @pytest.mark.parametrize("variable, value", [("MALLOC_TRIM_THRESHOLD_", "0"), ("MALLOC_MMAP_THRESHOLD_", "65536"),
