@@ -23,6 +23,15 @@ def test_hand_computed_small_case():
     assert summary["hit1"] == pytest.approx(1 / 3) and summary["n_objects"] == 3
 
 
+def test_the_summary_cuts_its_hits_at_one_three_and_five():
+    # room j ranks j + 1 in every row; the true rooms rank 1, 3, 4, 5 and 6
+    ranks = np.array([1, 3, 4, 5, 6])
+    scores = np.tile(np.arange(8, 0, -1) / 10, (len(ranks), 1))
+    summary = metrics.summarize(scores, one_hot(ranks - 1, 8))
+    assert (summary["hit1"], summary["hit3"], summary["hit5"]) == pytest.approx((1 / 5, 2 / 5, 4 / 5))
+    assert summary["mrr"] == pytest.approx(np.mean(1 / ranks))
+
+
 def test_average_precision_matches_sklearn_on_random_inputs():
     rng = np.random.default_rng(0)
     for _ in range(20):
