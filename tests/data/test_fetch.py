@@ -8,6 +8,7 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
 from typing import TYPE_CHECKING
 
 import pytest
@@ -69,12 +70,14 @@ def _break(path: Path, how: str) -> None:
         flip_byte(path)
     elif how == "truncate":
         path.write_bytes(path.read_bytes()[:-7])
+    elif how == "append":  # the right bytes, then more: a copy of the known size alone would pass
+        path.write_bytes(path.read_bytes() + b"extra\n")
     else:
         path.unlink()
 
 
 @pytest.mark.parametrize("transport", ["dir", "http"])
-@pytest.mark.parametrize("how", ["flip", "truncate", "missing"])
+@pytest.mark.parametrize("how", ["flip", "truncate", "append", "missing"])
 def test_bad_source_file_raises_and_leaves_cache_unharmed(
     small_mirror: SmallMirror, tmp_path: Path, http_server: Callable[[Path], str], how: str, transport: str
 ) -> None:
@@ -152,6 +155,21 @@ def test_memoised_verification_still_sees_tampering(
     os.utime(cache / OBJECTS, ns=(stat.st_atime_ns, stat.st_mtime_ns))
     with pytest.raises(DataError, match=OBJECTS):
         require(OBJECTS, dest=cache, manifest=small_mirror.manifest)
+
+
+def test_a_file_changed_in_the_last_seconds_is_hashed_again_not_memoised(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    path = tmp_path / "rooms.txt"
+    path.write_bytes(b"kitchen\n")
+    fetch_module._memo_digest.cache_clear()
+    digest = fetch_module.file_digest(path)
+    assert fetch_module._memo_digest.cache_info().currsize == 0  # fresh: its timestamps may not show the next change
+    stat = path.stat()
+    later = max(stat.st_mtime_ns, stat.st_ctime_ns) + fetch_module._RACY_NS + 1
+    monkeypatch.setattr(fetch_module, "time", SimpleNamespace(time_ns=lambda: later))
+    assert fetch_module.file_digest(path) == digest
+    assert fetch_module._memo_digest.cache_info().currsize == 1
 
 
 def test_require_fetches_only_the_missing_file(monkeypatch: pytest.MonkeyPatch, small_mirror: SmallMirror, tmp_path: Path) -> None:

@@ -69,6 +69,30 @@ def test_refuses_a_payload_hidden_in_torch_storage_bytes(tmp_path: Path) -> None
     assert not marker.exists()
 
 
+class _RebuiltTensor:
+    """Pickles as ``torch._utils._rebuild_tensor_v2`` of ``storage`` with the given backward hooks and metadata."""
+
+    def __init__(self, storage, hooks: dict, *metadata: dict) -> None:
+        self.storage, self.hooks, self.metadata = storage, hooks, metadata
+
+    def __reduce__(self) -> tuple:
+        return (torch._utils._rebuild_tensor_v2, (self.storage, 0, (2,), (1,), False, self.hooks, *self.metadata))
+
+
+@pytest.mark.parametrize("storage, hooks, metadata", [
+    ("storage", {1: 2}, ()),  # backward hooks: callables, where an ordinary unpickler resolves them
+    ("storage", {}, ({"x": 1},)),
+    ([1.0, 2.0], {}, ()),  # not a storage at all
+], ids=["hooks", "metadata", "non-storage"])
+def test_refuses_a_tensor_rebuilt_with_hooks_metadata_or_no_storage(tmp_path: Path, storage, hooks, metadata) -> None:
+    storage = torch.arange(2.0).untyped_storage() if storage == "storage" else storage
+    storage = torch.storage.TypedStorage(wrap_storage=storage, dtype=torch.float32, _internal=True) \
+        if isinstance(storage, torch.UntypedStorage) else storage
+    payload = pickle.dumps(np.array({"x": _RebuiltTensor(storage, hooks, *metadata)}, dtype=object), protocol=4)
+    with pytest.raises(DataError, match="tensor rebuild with a non-storage, backward hooks or metadata is refused"):
+        load_pickled_npy(write_object_npy(tmp_path / "odd.npy", payload))
+
+
 def test_loads_nested_dicts_of_arrays_and_cpu_tensors(tmp_path: Path) -> None:
     features = {
         "apparel": {"cloth": {"test": {"cloth_2": torch.arange(6, dtype=torch.float16).reshape(2, 3)[:, 1:]}}},

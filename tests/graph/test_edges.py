@@ -90,6 +90,13 @@ def test_bad_inputs_and_options() -> None:
         build_edges(NODE_OBJECT, torch.tensor([0, 0, 3]), 3, POS, NEG, EdgeSpec(), gen)
     with pytest.raises(ValueError, match="object_room values must lie in 0..2"):  # one negative among valid ids
         build_edges(NODE_OBJECT, torch.tensor([2, -1, 1]), 3, POS, NEG, EdgeSpec(), gen)
+    with pytest.raises(ValueError, match="node_object values must lie in 0..2"):  # 3 names no object: one past the end
+        build_edges(torch.tensor([0, 3]), OBJECT_ROOM, 3, POS, NEG, EdgeSpec(), gen)
+    for node_object, object_room in ((NODE_OBJECT[None], OBJECT_ROOM), (NODE_OBJECT, OBJECT_ROOM[None])):
+        with pytest.raises(ValueError, match="node_object and object_room must be 1-D"):
+            build_edges(node_object, object_room, 3, POS, NEG, EdgeSpec(), gen)
+    with pytest.raises(ValueError, match=r"share one \(E,\) shape"):
+        EdgeTable(*(torch.zeros(1, 2, dtype=dtype) for dtype in (torch.long, torch.long, torch.float32, torch.long)))
     with pytest.raises(ValueError, match="mode"):
         SameRoomEdges(mode="gaussian")
     with pytest.raises(ValueError, match="low"):

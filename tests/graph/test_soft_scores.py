@@ -35,6 +35,8 @@ def test_agreement_filter_zeroes_contribution_but_keeps_count() -> None:
 
 def test_agreement_mask_values() -> None:
     np.testing.assert_array_equal(agreement_mask(RANKS, 0.75), [[True, True], [False, False], [True, True]])
+    # 1.0, the top of the range, keeps the unanimous pairs only
+    np.testing.assert_array_equal(agreement_mask(RANKS, 1.0), [[True, True], [False, False], [False, False]])
 
 
 def _reference(ranks: np.ndarray, recep_room: np.ndarray, n_rooms: int, min_agreement: float | None) -> tuple:
@@ -117,6 +119,8 @@ def test_agreement_with_as_many_disagreeing_as_agreeing() -> None:
 
 def test_agreement_with_empty_and_bad_shapes() -> None:
     assert agreement_with(np.array([], dtype=int), np.array([], dtype=int))["fraction"] == 0.0
+    none_positive = agreement_with(np.array([-1, -1]), np.array([0, 1]))
+    assert (none_positive["no_positive"], none_positive["fraction_with_positive"]) == (2, 0.0)
     with pytest.raises(ValueError, match="same"):
         agreement_with(np.array([0, 1]), np.array([0]))
 

@@ -34,6 +34,18 @@ def test_bootstrap_is_seeded_and_brackets_the_mean():
     assert bootstrap_mean_ci(np.full(3, 0.25)) == (0.25, 0.25)
 
 
+def test_the_bootstrap_interval_has_the_level_asked_for_and_draws_every_pair():
+    # 400 normal differences: the mean's 95 % interval is about +-1.96 standard errors, a 90 % one +-1.645
+    diff = np.random.default_rng(7).normal(0.1, 1.0, 400)
+    half_width = 1.96 * diff.std() / math.sqrt(len(diff))
+    low, high = bootstrap_mean_ci(diff)
+    assert (high - low) / 2 == pytest.approx(half_width, rel=0.05)
+    low90, high90 = bootstrap_mean_ci(diff, level=0.90)
+    assert (high90 - low90) / 2 == pytest.approx(half_width * 1.645 / 1.96, rel=0.05)
+    # one non-zero pair, the first: resamples that skipped it would all have mean 0
+    assert bootstrap_mean_ci(np.array([1.0] + [0.0] * 9))[1] > 0
+
+
 def test_paired_test_counts_pairs_and_zeros():
     a = pd.Series({"a": 1.0, "b": 0.5, "c": 0.5, "d": 0.2})
     b = pd.Series({"a": 0.5, "b": 0.5, "c": 0.25, "d": 0.1, "e": 1.0})

@@ -205,6 +205,18 @@ def test_room_anchor_negatives_are_uniform_over_the_outside() -> None:
     assert ((counts[outside] - expected).abs() < 0.1 * expected).all()
 
 
+def test_room_anchor_rooms_and_positives_are_uniform() -> None:
+    batch = _make(RoomAnchorSampler, k=3, batch_size=6000).sample(_gen())
+    rooms = torch.bincount(batch.anchor - 40, minlength=4)
+    assert rooms[3] == 0 and ((rooms[:3] - 2000).abs() < 200).all()  # the three rooms with training nodes
+    for room in range(3):
+        positives = torch.bincount(batch.positive[batch.anchor == 40 + room], minlength=40)
+        inside = [n for n, r in ROOM_OF.items() if r == room]
+        expected = int(rooms[room]) / len(inside)
+        assert positives.sum() == positives[inside].sum()
+        assert ((positives[inside] - expected).abs() < 0.2 * expected).all(), (room, positives[inside])
+
+
 def test_batch_gather_matches_indexing_values_and_gradients() -> None:
     batch = _make(RoomAnchorSampler, k=4, batch_size=9).sample(_gen())
     z = torch.randn(44, 5, generator=_gen(2), requires_grad=True)

@@ -102,6 +102,22 @@ def test_seen_cut_of_objects_with_fewer_images():
     cut = SeenImages()._cut
     assert [len(p) for p in cut(torch.arange(2))] == [1, 0, 1]  # two images: train and test
     assert [len(p) for p in cut(torch.arange(1))] == [1, 0, 0]
+    # a ratio whose share rounds to no image still keeps one in every part
+    assert [len(p) for p in SeenImages(ratio=(10, 10, 1))._cut(torch.arange(3))] == [1, 1, 1]
+    assert [len(p) for p in SeenImages(ratio=(10, 1, 10))._cut(torch.arange(3))] == [1, 1, 1]
+
+
+@pytest.mark.parametrize("split, message", [
+    (lambda: SeenImages(seed=-1), r"protocol.split.seed=-1: expected an integer >= 0"),
+    (lambda: SeenImages(seed=True), r"protocol.split.seed=True: expected an integer"),
+    (lambda: UnseenObjects(folds=5, seed=1.5), r"protocol.split.seed=1.5: expected an integer"),
+    (lambda: SeenImages(ratio=(15, 0, 10)), r"ratio=\[15, 0, 10\]: expected three positive integers"),
+    (lambda: SeenImages(ratio=(15.0, 5, 10)), r"ratio=\[15.0, 5, 10\]: expected three positive integers"),
+    (lambda: SeenImages(ratio=(15, 5)), r"ratio=\[15, 5\]: expected three positive integers"),
+])
+def test_split_settings_are_checked(split, message):
+    with pytest.raises(ValueError, match=message):
+        split()
 
 
 def test_released_split_is_followed():
