@@ -53,6 +53,24 @@ def test_unknown_score_name() -> None:
         housekeep_scores("bert")
 
 
+@pytest.mark.parametrize("field, change, message", [
+    ("ranks", lambda ranks: ranks[..., 0], r"field 'ranks' is int64 \(128, 269\), expected integers of shape"),
+    ("ranks", lambda ranks: ranks.astype(float), r"field 'ranks' is float64 \(128, 269, 10\), expected integers"),
+    ("room_receptacles", lambda items: ["bathroom bathtub", *items[1:]], r"entry 'bathroom bathtub' is not 'room\|rec"),
+    ("room_receptacles", lambda items: ["attic|shelf", *items[1:]], r"entry 'attic\|shelf' is not 'room\|receptacle'"),
+], ids=["2-d-ranks", "float-ranks", "no-bar", "unknown-room"])
+def test_a_bad_annotation_field_is_named(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                         field: str, change, message: str) -> None:
+    raw = load_pickled_npy(data_env / housekeep.ANNOTATIONS_FILE)
+    raw[field] = change(raw[field] if field == "ranks" else [str(item) for item in raw[field]])
+    fake = tmp_path / "data.npy"
+    np.save(fake, np.array(raw, dtype=object), allow_pickle=True)
+    real = housekeep.require
+    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel == housekeep.ANNOTATIONS_FILE else real(rel))
+    with pytest.raises(DataError, match=rf"^{housekeep.ANNOTATIONS_FILE}: .*{message}"):
+        housekeep_annotations()
+
+
 def test_scores_missing_a_room(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     fake = tmp_path / "or_scores.npy"
     payload = {"scores": np.zeros((269, 16)), "objects": objects(), "rooms": rooms()[1:]}

@@ -1,6 +1,7 @@
 """CLIPGraphs loaders against the mirror, and their validation of bad content."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -126,6 +127,37 @@ def test_a_checkpoint_with_one_value_not_a_tensor_is_refused(data_env: Path, mon
     monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.CHECKPOINT_FILE else real(rel))
     with pytest.raises(DataError, match="model2.pth: expected a state dict of str -> Tensor, found dict"):
         released_checkpoint()
+
+
+def _serve(monkeypatch: pytest.MonkeyPatch, rel_path: str, fake: Path) -> None:
+    """Serve ``fake`` as the cache's ``rel_path``; other files come from the real cache."""
+    real = loaders.require
+    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == rel_path else real(rel))
+
+
+@pytest.mark.parametrize("value, message", [
+    (torch.zeros(269), r"expected a \(269, d\) tensor, found \(269,\)"),
+    (torch.zeros(268, 1024), r"expected a \(269, d\) tensor, found \(268, 1024\)"),
+    ({"rows": torch.zeros(269, 1024)}, r"expected a \(269, d\) tensor, found dict"),
+], ids=["1-d", "a-row-short", "not-a-tensor"])
+def test_an_embedding_file_of_the_wrong_shape_is_named(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                                       value, message) -> None:
+    rel_path = "clipgraphs/input_embeddings/all_objs_clip_RN50.pt"
+    torch.save(value, tmp_path / "objects.pt")
+    _serve(monkeypatch, rel_path, tmp_path / "objects.pt")
+    with pytest.raises(DataError, match=rf"^{rel_path}: {message}"):
+        text_embeddings("clip_RN50")
+
+
+@pytest.mark.parametrize("row", [["toy", "cloth", "test"], ["toy", "cloth", "test", 7], "toy/cloth/test/x"],
+                         ids=["three-fields", "a-number", "a-string"])
+def test_an_image_key_row_that_is_not_four_strings_is_named(data_env: Path, monkeypatch: pytest.MonkeyPatch,
+                                                            tmp_path: Path, row) -> None:
+    keys = [list(key) for key in image_keys()]
+    (tmp_path / "keys.json").write_text(json.dumps([*keys[:3], row]))
+    _serve(monkeypatch, loaders.KEYS_FILE, tmp_path / "keys.json")
+    with pytest.raises(DataError, match=r"keys.json: row 3 is .*, expected 4 strings"):
+        image_keys()
 
 
 def _fake_ground_truth(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, mapping: dict) -> None:

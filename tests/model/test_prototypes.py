@@ -1,10 +1,12 @@
 """Anchored room prototypes, WiSE-FT's interpolation and the Tip-Adapter cache: the math on small tensors."""
+import math
+
 import pytest
 import torch
 import torch.nn.functional as F
 
 from cg.model.cache import cache_logits
-from cg.model.prototypes import fit_table, norm_adam, span_basis
+from cg.model.prototypes import _gradients, _logits, fit_table, norm_adam, span_basis
 
 R, D = 4, 12
 
@@ -82,6 +84,45 @@ def test_the_low_rank_fit_is_the_fit_of_the_full_table():
         with torch.no_grad():
             norm_adam([table], [grad], state, step, lr)
     assert torch.allclose(low_rank, (x @ table[0].T / temperature).detach(), atol=1e-3)
+
+
+def test_norm_adam_is_adam_with_one_second_moment_per_problem():
+    g = torch.Generator().manual_seed(4)
+    grads = [torch.randn(2, 3, 5, generator=g, dtype=torch.float64) for _ in range(3)]
+    start = torch.randn(2, 3, 5, generator=g, dtype=torch.float64)
+    fresh = lambda: [(torch.zeros_like(start), torch.zeros(2, dtype=torch.float64))]
+    param, state, lr, (b1, b2) = start.clone(), fresh(), 0.1, (0.9, 0.999)
+    expected = start.clone()
+    for p in range(2):  # the reference: problem by problem, Adam's moments written out
+        m, v = torch.zeros(3, 5, dtype=torch.float64), 0.0
+        for step, grad in enumerate(grads, start=1):
+            m = b1 * m + (1 - b1) * grad[p]
+            v = b2 * v + (1 - b2) * float(grad[p].pow(2).sum())
+            expected[p] -= lr * (m / (1 - b1 ** step)) / math.sqrt(v / (1 - b2 ** step))
+    for step, grad in enumerate(grads, start=1):
+        norm_adam([param], [grad], state, step, lr)
+    assert torch.allclose(param, expected, atol=1e-9)
+    first = start.clone()
+    norm_adam([first], [grads[0]], fresh(), 1, lr)  # the first step moves each problem by lr, in norm
+    assert torch.allclose((first - start).flatten(1).norm(dim=1), torch.full((2,), lr, dtype=torch.float64))
+
+
+def test_the_closed_form_gradients_are_autograds():
+    g = torch.Generator().manual_seed(5)
+    problems, n, m = 2, 6, 3
+    targets = torch.rand(n, R, generator=g, dtype=torch.float64)  # soft and not summing to 1: every term shows
+    share = torch.rand(problems, n, generator=g, dtype=torch.float64)
+    zero_shot = torch.randn(n, R, generator=g, dtype=torch.float64)
+    projected = torch.randn(n, m, generator=g, dtype=torch.float64)
+    delta = torch.randn(problems, R, m, generator=g, dtype=torch.float64, requires_grad=True)
+    bias = torch.randn(problems, R, generator=g, dtype=torch.float64, requires_grad=True)
+    temperature, pull = torch.tensor([0.1, 0.5], dtype=torch.float64), torch.tensor([0.0, 2.0], dtype=torch.float64)
+    logits = _logits(zero_shot, projected, delta, bias, temperature)
+    loss = -(share[:, :, None] * targets[None] * torch.log_softmax(logits, dim=2)).sum() \
+        + (pull[:, None, None] * delta.pow(2)).sum()
+    on_delta, on_bias = torch.autograd.grad(loss, [delta, bias])
+    closed = _gradients(logits.detach(), targets, share, projected, delta.detach(), temperature, pull)
+    assert torch.allclose(closed[0], on_delta) and torch.allclose(closed[1], on_bias)
 
 
 def test_wise_interpolation_goes_from_zero_shot_to_the_tuned_table():
