@@ -81,6 +81,17 @@ def test_scores_missing_a_room(data_env: Path, monkeypatch: pytest.MonkeyPatch, 
         housekeep_scores("glove-cm")
 
 
+def test_scores_of_an_object_we_do_not_know_are_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch,
+                                                        tmp_path: Path) -> None:
+    fake = tmp_path / "or_scores.npy"
+    payload = {"scores": np.zeros((270, 17)), "objects": [*objects(), "flying_carpet"], "rooms": rooms()}
+    np.save(fake, np.array(payload, dtype=object), allow_pickle=True)
+    real = housekeep.require
+    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel.endswith("or_scores.npy") else real(rel))
+    with pytest.raises(DataError, match=r"or_scores.npy: field 'objects' lacks \[\] and has unexpected \['flying_ca"):
+        housekeep_scores("glove-cm")
+
+
 def test_scores_without_one_field_are_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     fake = tmp_path / "or_scores.npy"
     np.save(fake, np.array({"scores": np.zeros((269, 17)), "objects": objects()}, dtype=object), allow_pickle=True)

@@ -1,5 +1,17 @@
-"""The unseen page's rows (``cg.report.unseen_cells``): the command each row tells a user to run."""
-from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, ZERO_SHOT, System
+"""The unseen page's rows (``cg.report.unseen_cells``): the command each row tells a user to run, the main job
+running every cell of the page, and the nested cross-validation's statistics per cell."""
+import itertools
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, ZERO_SHOT, System, fold_stats
+from tests.conftest import ROOT
+
+# what a run of a cell may set besides its choices: the seed or fold, and what the run shows while it runs
+FREE = {"seed", "protocol.split.fold", "train.progress", "train.tsne", "tracking.figures"}
 
 
 def test_each_rows_command_names_what_sets_it_apart():
@@ -11,3 +23,34 @@ def test_each_rows_command_names_what_sets_it_apart():
         "python -m cg.run +experiment=ours_unseen arch=convnext protocol.split.folds=5 protocol.split.fold=F"
     assert SYSTEMS[1].command("vit") == "python -m cg.run model=gcn arch=vit" and ZERO_SHOT.command("vit") == \
         "python -m cg.run method=zero_shot arch=vit"
+
+
+def _script_jobs(script: Path) -> set[tuple[frozenset, bool]]:
+    """The jobs of the main job's unseen section: per job, its choices (the run-to-run ones dropped) and whether it
+    is a fold of the nested cross-validation."""
+    text = script.read_text()
+    variables = dict(re.findall(r'^(\w+)="?([^"#\n]*?)"?\s*(?:#.*)?$', text, flags=re.M))
+    jobs = set()
+    for line in re.findall(r"python -m cg.run -m (.*)", text):
+        tokens = re.sub(r"\$(\w+)", lambda m: variables[m.group(1)], line.split("#")[0]).split()
+        options = [[f"{t.split('=')[0]}={v}" for v in t.split("=", 1)[1].split(",")] for t in tokens]
+        for job in itertools.product(*options):
+            kept = {t for t in job if t.split("=")[0] not in FREE and t != "selection=val"}
+            jobs.add((frozenset(kept - {"protocol.split.folds=5"}), "protocol.split.folds=5" in kept))
+    return jobs
+
+
+def test_the_main_job_runs_every_cell_of_the_page_and_nothing_else():
+    cells = {(frozenset(s.overrides(arch).split()), nested) for s in SYSTEMS for arch in s.archs
+             for nested in ((False, True) if s.nested else (False,))}
+    ran = _script_jobs(ROOT / "scripts" / "unseen.sh")
+    assert cells - ran == set(), "cells the main job does not run"
+    assert ran - cells == set(), "runs of the main job no cell reads"
+
+
+def test_fold_stats_are_mean_std_and_count_and_absent_without_values():
+    column = "metrics.test_mAP"
+    assert fold_stats(pd.DataFrame({column: [0.4, 0.6, float("nan")]})) == (0.5, pytest.approx(0.2 / 2 ** 0.5), 2)
+    assert fold_stats(pd.DataFrame({column: [0.5]})) == (0.5, 0.0, 1)  # one run: no spread, not NaN
+    assert fold_stats(pd.DataFrame({column: [float("nan")]})) is None
+    assert fold_stats(pd.DataFrame({"metrics.val_mAP": [0.5]})) is None and fold_stats(pd.DataFrame()) is None
