@@ -49,6 +49,17 @@ def test_cliques_hold_the_same_room_edges_of_the_edge_list(mode: str) -> None:
     assert torch.equal(table.subset(table.etype != 3).weight, listed.subset(listed.etype != 3).weight)
 
 
+def test_a_room_of_min_clique_nodes_is_a_clique_and_all_cliques_leave_no_pairs() -> None:
+    node_object, object_room, pos, neg = _rooms(sizes=(70, 100))
+    spec = EdgeSpec()
+    table, cliques = build_edges_and_cliques(node_object, object_room, 2, pos, neg, spec,
+                                             torch.Generator().manual_seed(1), min_clique=70)
+    assert [len(c.members) for c in cliques] == [70, 100]
+    assert not (table.etype == 3).any()  # every same-room edge is in a clique, none listed
+    listed = build_edges(node_object, object_room, 2, pos, neg, spec, torch.Generator().manual_seed(1))
+    assert len(table) == len(listed) - int((listed.etype == 3).sum())
+
+
 @pytest.mark.parametrize("overrides", [[], ["edges=binary"], ["edges.add_self_loops=true"], ["edges=no_same_room"],
                                        ["edges.spec.same_object.enabled=false"]])
 def test_graph_without_the_edge_list_has_the_same_adjacency(overrides, tmp_path) -> None:
