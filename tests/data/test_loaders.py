@@ -27,6 +27,12 @@ from cg.data import (
 FEATURES = "clipgraphs/input_embeddings/val_27_input/val27_clip_ViT-H_14_features.npy"
 
 
+def _serve(monkeypatch: pytest.MonkeyPatch, rel_path: str, fake: Path) -> None:
+    """Serve ``fake`` as the cache's ``rel_path``; other files come from the real cache."""
+    real = loaders.require
+    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == rel_path else real(rel))
+
+
 def test_names(data_env: Path) -> None:
     assert len(objects()) == 269 and objects()[0] == "action_figure" and objects()[-1] == "xylitol_sweetener"
     assert len(rooms()) == 17 and rooms()[0] == "bathroom" and rooms()[-1] == "utility_room"
@@ -40,8 +46,7 @@ def test_a_name_list_with_a_repeated_or_blank_name_is_refused(data_env: Path, mo
                                                                tmp_path: Path, lines, message) -> None:
     fake = tmp_path / "rooms.txt"
     fake.write_text("\n".join(lines) + "\n")
-    real = loaders.require
-    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.ROOMS_FILE else real(rel))
+    _serve(monkeypatch, loaders.ROOMS_FILE, fake)
     with pytest.raises(DataError, match=rf"clipgraphs/rooms.txt: {message}"):
         rooms()
     assert loaders.repeated(["a", "b", "c"]) == [] and loaders.repeated(["b", "a", "b", "a", "b"]) == ["a", "b"]
@@ -123,16 +128,9 @@ def test_a_checkpoint_with_one_value_not_a_tensor_is_refused(data_env: Path, mon
                                                              tmp_path: Path) -> None:
     fake = tmp_path / "model2.pth"
     torch.save({"conv1.lin.weight": torch.zeros(2, 2), "note": "trained for 300 epochs"}, fake)
-    real = loaders.require
-    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.CHECKPOINT_FILE else real(rel))
+    _serve(monkeypatch, loaders.CHECKPOINT_FILE, fake)
     with pytest.raises(DataError, match="model2.pth: expected a state dict of str -> Tensor, found dict"):
         released_checkpoint()
-
-
-def _serve(monkeypatch: pytest.MonkeyPatch, rel_path: str, fake: Path) -> None:
-    """Serve ``fake`` as the cache's ``rel_path``; other files come from the real cache."""
-    real = loaders.require
-    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == rel_path else real(rel))
 
 
 @pytest.mark.parametrize("value, message", [
@@ -164,8 +162,7 @@ def _fake_ground_truth(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, mapping:
     """Serve ``mapping`` as all_obj_rel.npy; other files come from the real cache."""
     fake = tmp_path / "all_obj_rel.npy"
     np.save(fake, np.array(mapping, dtype=object), allow_pickle=True)
-    real = loaders.require
-    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == loaders.GROUND_TRUTH_FILE else real(rel))
+    _serve(monkeypatch, loaders.GROUND_TRUTH_FILE, fake)
 
 
 def test_ground_truth_object_in_two_rooms(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
