@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -23,6 +22,7 @@ import torch
 from safetensors import SafetensorError, safe_open
 from safetensors.torch import save as save_safetensors
 
+from cg.data.loaders import repeated
 from cg.features.errors import FeatureError
 from cg.outputs import write_atomically
 
@@ -168,8 +168,7 @@ def _check_list(source: str, name: str, values: Any, n: int, rows_of: str, allow
 
 
 def _check_unique(source: str, name: str, values: Sequence[str]) -> None:
-    if len(set(values)) != len(values):
-        dupes = sorted(v for v, count in Counter(values).items() if count > 1)
+    if dupes := repeated(values):
         raise FeatureError(f"{source}: field {name!r} repeats {dupes[:5]}, expected unique values")
 
 
