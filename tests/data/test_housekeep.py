@@ -70,7 +70,7 @@ def test_unknown_score_name() -> None:
 def test_a_bad_annotation_field_is_named(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
                                          field: str, change, message: str) -> None:
     raw = load_pickled_npy(data_env / housekeep.ANNOTATIONS_FILE)
-    raw[field] = change(raw[field] if field == "ranks" else [str(item) for item in raw[field]])
+    raw[field] = change(raw[field])
     fake = tmp_path / "data.npy"
     np.save(fake, np.array(raw, dtype=object), allow_pickle=True)
     _serve(monkeypatch, housekeep.ANNOTATIONS_FILE, fake)

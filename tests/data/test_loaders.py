@@ -49,6 +49,9 @@ def test_a_name_list_with_a_repeated_or_blank_name_is_refused(data_env: Path, mo
     _serve(monkeypatch, loaders.ROOMS_FILE, fake)
     with pytest.raises(DataError, match=rf"clipgraphs/rooms.txt: {message}"):
         rooms()
+
+
+def test_repeated_names_each_repeated_name_once_sorted() -> None:
     assert loaders.repeated(["a", "b", "c"]) == [] and loaders.repeated(["b", "a", "b", "a", "b"]) == ["a", "b"]
 
 

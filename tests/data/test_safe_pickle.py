@@ -79,15 +79,19 @@ class _RebuiltTensor:
         return (torch._utils._rebuild_tensor_v2, (self.storage, 0, (2,), (1,), False, self.hooks, *self.metadata))
 
 
+def _storage() -> torch.storage.TypedStorage:
+    """A real storage, as a tensor pickles it (built directly: ``Tensor.storage()`` warns it is deprecated)."""
+    return torch.storage.TypedStorage(wrap_storage=torch.arange(2.0).untyped_storage(), dtype=torch.float32,
+                                      _internal=True)
+
+
 @pytest.mark.parametrize("storage, hooks, metadata", [
-    ("storage", {1: 2}, ()),  # backward hooks: callables, where an ordinary unpickler resolves them
-    ("storage", {}, ({"x": 1},)),
-    ([1.0, 2.0], {}, ()),  # not a storage at all
+    (_storage, {1: 2}, ()),  # backward hooks: callables, where an ordinary unpickler resolves them
+    (_storage, {}, ({"x": 1},)),
+    (lambda: [1.0, 2.0], {}, ()),  # not a storage at all
 ], ids=["hooks", "metadata", "non-storage"])
 def test_refuses_a_tensor_rebuilt_with_hooks_metadata_or_no_storage(tmp_path: Path, storage, hooks, metadata) -> None:
-    storage = torch.arange(2.0).untyped_storage() if storage == "storage" else storage
-    storage = torch.storage.TypedStorage(wrap_storage=storage, dtype=torch.float32, _internal=True) \
-        if isinstance(storage, torch.UntypedStorage) else storage
+    storage = storage()
     payload = pickle.dumps(np.array({"x": _RebuiltTensor(storage, hooks, *metadata)}, dtype=object), protocol=4)
     with pytest.raises(DataError, match="tensor rebuild with a non-storage, backward hooks or metadata is refused"):
         load_pickled_npy(write_object_npy(tmp_path / "odd.npy", payload))

@@ -1,17 +1,18 @@
 """The unseen page's rows (``cg.report.unseen_cells``): the command each row tells a user to run, the main job
 running every cell of the page, and the nested cross-validation's statistics per cell."""
-import itertools
 import re
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, ZERO_SHOT, System, fold_stats
 from tests.conftest import ROOT
 
 # what a run of a cell may set besides its choices: the seed or fold, and what the run shows while it runs
-FREE = {"seed", "protocol.split.fold", "train.progress", "train.tsne", "tracking.figures"}
+RUN_TO_RUN = {"seed", "protocol.split.fold", "train.progress", "train.tsne", "tracking.figures"}
 
 
 def test_each_rows_command_names_what_sets_it_apart():
@@ -33,9 +34,9 @@ def _script_jobs(script: Path) -> set[tuple[frozenset, bool]]:
     jobs = set()
     for line in re.findall(r"python -m cg.run -m (.*)", text):
         tokens = re.sub(r"\$(\w+)", lambda m: variables[m.group(1)], line.split("#")[0]).split()
-        options = [[f"{t.split('=')[0]}={v}" for v in t.split("=", 1)[1].split(",")] for t in tokens]
-        for job in itertools.product(*options):
-            kept = {t for t in job if t.split("=")[0] not in FREE and t != "selection=val"}
+        (expanded,) = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(tokens), None)
+        for job in expanded:  # the multirun's jobs, as Hydra's basic sweeper makes them
+            kept = {t for t in job if t.split("=")[0] not in RUN_TO_RUN and t != "selection=val"}
             jobs.add((frozenset(kept - {"protocol.split.folds=5"}), "protocol.split.folds=5" in kept))
     return jobs
 
