@@ -8,7 +8,7 @@ import pytest
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, ZERO_SHOT, System, fold_stats
+from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, TEXT, ZERO_SHOT, System, fold_stats, nested_runs
 from tests.conftest import ROOT
 
 # what a run of a cell may set besides its choices: the seed or fold, and what the run shows while it runs
@@ -55,3 +55,14 @@ def test_fold_stats_are_mean_std_and_count_and_absent_without_values():
     assert fold_stats(pd.DataFrame({column: [0.5]})) == (0.5, 0.0, 1)  # one run: no spread, not NaN
     assert fold_stats(pd.DataFrame({column: [float("nan")]})) is None
     assert fold_stats(pd.DataFrame({"metrics.val_mAP": [0.5]})) is None and fold_stats(pd.DataFrame()) is None
+
+
+def test_a_nested_cell_keeps_its_newest_configuration_and_the_newest_run_of_each_fold():
+    cell = {f"params.{k}": v for k, v in {**TEXT, "arch": "vit", "method": "zero_shot", "protocol.split.folds": "5",
+                                          "protocol.split.seed": "0"}.items()}
+    # five folds logged before runs logged their precision, then three runs of a configuration that logs it
+    older = [{**cell, "params.protocol.split.fold": str(fold), "metrics.test_mAP": 0.1} for fold in range(5)]
+    newer = [{**cell, "params.protocol.split.fold": fold, "params.train.precision": "fp32", "metrics.test_mAP": m}
+             for fold, m in (("0", 0.2), ("1", 0.3), ("1", 0.4))]
+    found = nested_runs(pd.DataFrame(older + newer), {}, ZERO_SHOT, "vit")
+    assert found["metrics.test_mAP"].tolist() == [0.2, 0.4]  # the older configuration's folds never mix in
