@@ -238,17 +238,17 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.smoke:
         args.objects, args.images_per_object, args.rooms, args.dim = 6, 3, 3, 16
-        args.epochs = args.pyg_epochs = 2
-        args.warmup = 1
+        args.epochs, args.pyg_epochs, args.warmup = 2, 2, 1
     return args
 
 
 def print_scale(record: dict) -> None:
     t, diffs = record["timings"], record["max_diff_vs_pyg"]
+    bf16 = "on the CPU's bfloat16 instructions" if record["bf16_native"] else "emulated: no bfloat16 instructions"
     print(f"scale {record['scale']}: {record['nodes']:,} nodes, {record['edges']:,} edges; torch threads "
           f"{record['torch_threads']}; load average {' '.join(f'{x:.2f}' for x in record['load_average'])}; "
           f"conv1-shaped torch.mm: fp32 {record['gemm_gflops']['fp32']:.0f}, bf16 {record['gemm_gflops']['bf16']:.0f} GFLOP/s "
-          f"({bf16_hardware(record)})")
+          f"(bf16 {bf16}, {record['cpu_capability']})")
     print(f"{'variant':<8} {'s/epoch':>8} {'median':>8} {'min':>8} {'/fp32':>7} {'|out-pyg|':>9}")
     for name, v in t.items():
         diff = f"{diffs[name]:.1e}" if name in diffs else "-"
@@ -259,12 +259,6 @@ def print_scale(record: dict) -> None:
     print(f"{'(not run, over --memory-gb: ' + ', '.join(skipped) + ') ' if skipped else ''}"
           f"bf16 output vs fp32: {record['bf16_rel_diff']:.1e} of its largest value; peak RSS: harness "
           f"{rss(record['harness_peak_rss_mb'])}, whole scale {rss(record['peak_rss_mb'])}")
-
-
-def bf16_hardware(record: dict) -> str:
-    if record["bf16_native"]:
-        return f"bf16 on the CPU's bfloat16 instructions, {record['cpu_capability']}"
-    return f"bf16 emulated: this CPU has {record['cpu_capability']} and no bfloat16 instructions"
 
 
 def print_goals(records: list[dict]) -> None:
