@@ -14,7 +14,7 @@ from cg.report.runs import mean_std
 from cg.report.split_rooms import section as split_rooms
 from cg.report.stats import RESAMPLES, SEED
 from cg.report.unseen_cells import (ARCHS, ENSEMBLES, FOLDS, FREE, HOUSEKEEP, RECOMMENDED, SYSTEMS, ZERO_SHOT, System,
-                                    Versus, cell_recipe, fold_stats, housekeep_runs, interval, nested_runs, split_cell,
+                                    Versus, cell_recipe, housekeep_runs, interval, nested_runs, split_cell,
                                     versus)
 
 COLUMNS = ARCHS + ENSEMBLES
@@ -69,7 +69,7 @@ def build(inputs: Inputs) -> Page:
         (f"Nested cross-validation: test mAP over {FOLDS} outer folds",
          f"all 269 objects in {FOLDS} seeded folds, each fold the test objects once (val: the next fold); settings "
          "chosen inside by the method's own selection; mean ± std over (fold seed, fold) runs (one: its value)",
-         lambda i, a: fmt_seeds(fold_stats(nested[(i, a)])), nested),
+         lambda i, a: fmt_seeds(mean_std(nested[(i, a)], "test_mAP")), nested),
         ("Nested cross-validation: test mAP gain over zero-shot",
          "paired over every object tested (all 269 once a fold seed's five folds ran), Wilcoxon p",
          lambda i, a: _gain(nested_gains.get((i, a))), nested),
@@ -221,7 +221,7 @@ def goals(house: dict, nested: dict) -> str:
         lines.append(_goal(f"{label}, Housekeep's split", gain, GOALS["gain"], "test mAP gain over zero-shot"))
         if arch == "vit":
             lines.append(_goal(f"{label}, Housekeep's split", None if ours is None else ours[0], GOALS["vit"], "test mAP"))
-        ours_n, zero_n = fold_stats(nested[(rec, arch)]), fold_stats(nested[(0, arch)])
+        ours_n, zero_n = mean_std(nested[(rec, arch)], "test_mAP"), mean_std(nested[(0, arch)], "test_mAP")
         gain_n = None if ours_n is None or zero_n is None else ours_n[0] - zero_n[0]
         lines.append(_goal(f"{label}, nested cross-validation", gain_n, GOALS["nested_gain"],
                            "mean test mAP gain over zero-shot"))

@@ -150,13 +150,3 @@ def interval(runs: pd.DataFrame, ap_cache: dict) -> tuple[float, float, float] |
         return None
     values = ap.to_numpy(dtype=float)
     return (float(values.mean()), *bootstrap_mean_ci(values))
-
-
-def fold_stats(runs: pd.DataFrame, metric: str = "test_mAP") -> tuple[float, float, int] | None:
-    """Mean, std and count over the nested cross-validation's (fold seed, fold) runs."""
-    column = f"metrics.{metric}"
-    if runs.empty or column not in runs:
-        return None
-    values = runs[column].dropna()
-    return None if values.empty else (float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0,
-                                      len(values))

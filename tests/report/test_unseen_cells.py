@@ -1,14 +1,13 @@
 """The unseen page's rows (``cg.report.unseen_cells``): the command each row tells a user to run, the main job
-running every cell of the page, and the nested cross-validation's statistics per cell."""
+running every cell of the page, and which runs fill a cell of the nested cross-validation."""
 import re
 from pathlib import Path
 
 import pandas as pd
-import pytest
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, TEXT, ZERO_SHOT, System, fold_stats, nested_runs
+from cg.report.unseen_cells import RECOMMENDED, SYSTEMS, TEXT, ZERO_SHOT, System, nested_runs
 from tests.conftest import ROOT
 
 # what a run of a cell may set besides its choices: the seed or fold, and what the run shows while it runs
@@ -47,14 +46,6 @@ def test_the_main_job_runs_every_cell_of_the_page_and_nothing_else():
     ran = _script_jobs(ROOT / "scripts" / "unseen.sh")
     assert cells - ran == set(), "cells the main job does not run"
     assert ran - cells == set(), "runs of the main job no cell reads"
-
-
-def test_fold_stats_are_mean_std_and_count_and_absent_without_values():
-    column = "metrics.test_mAP"
-    assert fold_stats(pd.DataFrame({column: [0.4, 0.6, float("nan")]})) == (0.5, pytest.approx(0.2 / 2 ** 0.5), 2)
-    assert fold_stats(pd.DataFrame({column: [0.5]})) == (0.5, 0.0, 1)  # one run: no spread, not NaN
-    assert fold_stats(pd.DataFrame({column: [float("nan")]})) is None
-    assert fold_stats(pd.DataFrame({"metrics.val_mAP": [0.5]})) is None and fold_stats(pd.DataFrame()) is None
 
 
 def test_a_nested_cell_keeps_its_newest_configuration_and_the_newest_run_of_each_fold():
