@@ -17,6 +17,7 @@ import pytest
 from hydra._internal.config_loader_impl import ConfigLoaderImpl
 from hydra._internal.utils import create_config_search_path
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
@@ -53,13 +54,12 @@ def check_run(arguments: list[str]) -> int:
     multirun = bool({"-m", "--multirun"} & set(arguments))
     parser = OverridesParser.create()
     overrides = parser.parse_overrides([a for a in arguments if a not in ("-m", "--multirun")])
-    first = [o.input_line if not o.is_sweep_override() else f"{o.key_or_group}={next(o.sweep_string_iterator())}"
-             for o in overrides]
+    first = [_at_first(o) for o in overrides]
     full = compose(first, with_hydra=True)
     preset = (full.hydra.sweeper.get("params") or {}) if multirun else {}  # +ablation=...'s axes
     if preset:
         axes = parser.parse_overrides([f"{key}={value}" for key, value in preset.items()])
-        full = compose([*(f"{a.key_or_group}={next(a.sweep_string_iterator())}" for a in axes), *first], with_hydra=True)
+        full = compose([*map(_at_first, axes), *first], with_hydra=True)
     task = task_config(full)
     validate(task)
     checked = 0
@@ -73,6 +73,13 @@ def check_run(arguments: list[str]) -> int:
                 check_schema(_with(task, override.key_or_group, value))
             checked += 1
     return checked
+
+
+def _at_first(override: Override) -> str:
+    """An override as ``key=value``, a sweep at its first value."""
+    if not override.is_sweep_override():
+        return override.input_line
+    return f"{override.key_or_group}={next(override.sweep_string_iterator())}"
 
 
 @functools.cache
