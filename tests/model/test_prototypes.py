@@ -137,14 +137,14 @@ def test_wise_interpolation_goes_from_zero_shot_to_the_tuned_table():
 
 def test_cache_is_zero_shot_at_alpha_zero_and_votes_by_its_keys():
     x, y, rooms, room = problem()
-    keys, values, queries = x[:12], y[:12], x[12:]
-    weights = torch.ones(2, 12)
+    keys, values, queries = x[:10], y[:10], x[10:]  # 10 keys of 12 dims: no shape check passes by a coincidence
+    weights = torch.ones(2, 10)
     logits = cache_logits(queries, keys, values, rooms, weights, torch.tensor([0.0, 50.0]), torch.tensor([5.0, 5.0]),
                           torch.tensor([0.1, 0.1]))
     assert torch.allclose(logits[0], queries @ rooms.T / 0.1, atol=1e-5)
-    assert accuracy(logits[1], room[12:]) > accuracy(logits[0], room[12:])
+    assert accuracy(logits[1], room[10:]) > accuracy(logits[0], room[10:])
     # a key of weight 0 casts no vote: a cache without any key is zero-shot
-    empty = cache_logits(queries, keys, values, rooms, torch.zeros(1, 12), torch.tensor([50.0]), torch.tensor([5.0]),
+    empty = cache_logits(queries, keys, values, rooms, torch.zeros(1, 10), torch.tensor([50.0]), torch.tensor([5.0]),
                          torch.tensor([0.1]))
     assert torch.allclose(empty[0], logits[0])
 
