@@ -1,12 +1,13 @@
 """Which runs fill a report's cells (``cg.report.runs``): the selection by params, the newest run and
 configuration, sweep trials kept apart, the statistics; and which runs a store's reports leave out as
 unfinished, and why, counted on a real MLflow store."""
+import mlflow
 import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
 
-from cg.report.runs import (ParentRun, config_key, latest, latest_per, mean_std, per_seed, select, split_sweeps,
-                            unfinished)
+from cg.report.runs import (ParentRun, config_key, latest, latest_per, load_runs, mean_std, per_seed, select,
+                            split_sweeps, unfinished)
 from cg.tracking.liveness import FAILURE_TAG
 from tests.conftest import new_store
 
@@ -15,15 +16,16 @@ def test_unfinished_runs_are_counted_by_why(empty_store, tmp_path):
     uri = new_store(empty_store, tmp_path / "mlflow.db")
     client = MlflowClient(uri)
     exp = client.create_experiment("clipgraphs", artifact_location=(tmp_path / "artifacts").as_uri())
-    ends = {"died": ("FAILED", {FAILURE_TAG: "heartbeat lost"}), "raised": ("FAILED", {}), "pruned": ("KILLED", {}),
-            "pruned again": ("KILLED", {}), "done": ("FINISHED", {}), "running": (None, {})}
+    ends = {"died": ("FAILED", {FAILURE_TAG: "heartbeat lost"}), "raised": ("FAILED", {}),
+            "raised again": ("FAILED", {}), "pruned": ("KILLED", {}), "pruned again": ("KILLED", {}),
+            "done": ("FINISHED", {}), "running": (None, {})}
     for role in ("job", "trial", "multirun"):  # a multirun's parent evaluates nothing: never counted
         for name, (status, tags) in ends.items():
             run = client.create_run(exp, tags={"cg.role": role, **tags}, run_name=name).info.run_id
             if status:
                 client.set_terminated(run, status)
-    assert unfinished(uri, "clipgraphs") == {"process died": 2, "failed": 2, "stopped": 4, "running": 2}
-    assert unfinished(uri, "clipgraphs", roles=("trial",)) == {"process died": 1, "failed": 1, "stopped": 2, "running": 1}
+    assert unfinished(uri, "clipgraphs") == {"process died": 2, "failed": 4, "stopped": 4, "running": 2}
+    assert unfinished(uri, "clipgraphs", roles=("trial",)) == {"process died": 1, "failed": 2, "stopped": 2, "running": 1}
     assert unfinished(uri, "no such experiment") == {}
 
 
@@ -57,6 +59,7 @@ def test_per_seed_keeps_the_newest_configurations_newest_run_of_each_seed():
                  {"train.lr": "0.1", "seed": "0"}, {"train.lr": "0.1", "seed": "1"}, {"train.lr": "0.1", "seed": "1"})
     assert per_seed(runs).index.tolist() == [3, 5]
     assert per_seed(runs.iloc[:3]).index.tolist() == [0, 2]  # a learning rate rerun never mixes in
+    assert per_seed(runs.iloc[:4]).index.tolist() == [3]  # the newest run's configuration, however few its runs
     assert per_seed(_runs({"model": "gcn"}, {"model": "gcn"})).index.tolist() == [1]  # no seed: one seed
 
 
@@ -70,6 +73,8 @@ def test_a_configuration_is_what_changes_results_not_labels_places_or_what_follo
     fixed_split = runs.assign(**{"params.protocol.split.seed": "7"})  # the same split seed for every run: a setting
     assert config_key(fixed_split)[0] == config_key(fixed_split)[1] != "gcn"
     assert len(set(config_key(runs.assign(**{"params.model": ["gcn", "mlp"]})))) == 2
+    # a setting that equals the seed in one run only is a setting: sampling.k 0 and 5 are two configurations
+    assert len(set(config_key(runs.assign(**{"params.sampling.k": ["0", "5"]})))) == 2
 
 
 def test_sweep_trials_are_kept_apart():
@@ -93,3 +98,26 @@ def test_mean_std_is_mean_sample_std_and_count_and_absent_without_values():
 def test_a_parents_wall_time_is_its_span_in_seconds():
     assert ParentRun("python -m cg.run -m", 1_000, 91_500, {}).wall_s == 90.5
     assert ParentRun("python -m cg.run -m", 1_000, None, {}).wall_s is None  # still running
+
+
+def test_load_runs_reads_the_finished_evaluating_runs_of_the_store_it_is_given_oldest_first(empty_store, tmp_path):
+    uri, other = (new_store(empty_store, tmp_path / f"{name}.db") for name in ("mine", "other"))
+    client = MlflowClient(uri)
+    exp = client.create_experiment("clipgraphs", artifact_location=(tmp_path / "artifacts").as_uri())
+    made = {}
+    for start, (name, role, status) in enumerate([("late", "job", "FINISHED"), ("trial", "trial", "FINISHED"),
+                                                  ("parent", "multirun", "FINISHED"), ("live", "job", None),
+                                                  ("early", "job", "FINISHED")]):
+        run = client.create_run(exp, start_time=[30, 20, 10, 40, 5][start], tags={"cg.role": role}, run_name=name)
+        client.log_param(run.info.run_id, "model", name)
+        if status:
+            client.set_terminated(run.info.run_id, status)
+        made[name] = run.info.run_id
+    MlflowClient(other).create_experiment("clipgraphs")
+    mlflow.set_tracking_uri(other)  # whatever the process pointed at before: the store given is read
+    runs = load_runs(uri, "clipgraphs")
+    assert runs["params.model"].tolist() == ["early", "trial", "late"] and runs.index.tolist() == [0, 1, 2]
+    assert "index" not in runs  # the frames of the two roles' searches leave no index column behind
+    assert load_runs(uri, "clipgraphs", roles=("trial",))["run_id"].tolist() == [made["trial"]]
+    assert load_runs(uri, "clipgraphs", roles=("sweep",)).empty and load_runs(uri, "no such experiment").empty
+    assert load_runs(other, "clipgraphs").empty  # an experiment without finished runs
