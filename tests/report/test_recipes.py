@@ -5,7 +5,7 @@ import pandas as pd
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
-from cg.report.recipes import differences, interpolated, matching, near_misses, recipe
+from cg.report.recipes import departures, differences, interpolated, matching, near_misses, other_configurations, recipe
 from cg.report.runs import load_runs
 from cg.run import run
 from tests.conftest import compose_config
@@ -62,3 +62,38 @@ def test_relative_interpolations_point_where_omegaconf_resolves_them():
     assert found == {"a.b.c.same": "a.b.c.x", "a.b.c.up": "a.b.x", "a.b.c.top": "a.y", "a.b.c.root": "seed"}
     for key, source in found.items():  # each source holds the value OmegaConf resolves the key to
         assert OmegaConf.select(task, key) == OmegaConf.select(task, source)
+
+
+def _logged(cell, **changes) -> dict:
+    """A run's params column by column: ``cell``'s own, with ``changes`` (``None``: not logged)."""
+    return {f"params.{k}": v for k, v in cell.params.items()} | {f"params.{k}": v for k, v in changes.items()}
+
+
+def test_a_match_needs_every_param_of_the_recipe_and_no_other_the_free_ones_aside():
+    cell = recipe(("arch=vit",))
+    runs = pd.DataFrame([_logged(cell), _logged(cell, **{"train.epochs": None}), _logged(cell, **{"train.clip": "1.0"})])
+    assert matching(runs, cell).index.tolist() == [0]  # one logged no epochs, one a key the recipe lacks
+    assert matching(runs, cell, free=("train",)).index.tolist() == [0, 1, 2]
+    assert matching(runs.drop(columns=["params.train.epochs"]), cell).empty  # a param no run logged
+    assert near_misses(runs.drop(columns=["params.arch"]), cell, ("arch",)).empty  # nor a choice
+
+
+def test_departures_are_what_a_run_logged_against_the_recipe():
+    cell = recipe(("arch=vit",))
+    run = pd.Series(_logged(cell, **{"train.epochs": "20", "train.lr": None, "train.clip": "1.0"}))
+    assert departures(run, cell) == ["`train.epochs=20` (recipe: 300)"]  # not what it did not log, nor extra keys
+    assert departures(run, cell, free=("train",)) == []
+
+
+def test_other_configurations_say_how_many_and_the_newest_ones_first_departures():
+    cell = recipe(("arch=vit",))
+    assert other_configurations(pd.DataFrame(), cell) == ""
+    one = pd.DataFrame([_logged(cell, **{"train.epochs": "20"})])
+    assert other_configurations(one, cell) == ("1 run with the cell's choices ran another configuration and is left "
+                                               "out (the newest: `train.epochs=20` (recipe: 300)).")
+    keys = sorted(key for key in cell.params if key.startswith("train."))[:4]
+    newest = _logged(cell, **{key: "changed" for key in keys})
+    said = other_configurations(pd.DataFrame([one.iloc[0].to_dict(), newest]), cell, who="the paper's choices")
+    named = ", ".join(f"`{key}=changed` (recipe: {cell.params[key]})" for key in keys[:3])
+    assert said == (f"2 runs with the paper's choices ran another configuration and are left out (the newest: "
+                    f"{named}).")
