@@ -1,5 +1,6 @@
 """fit's selection rules with a scripted validation score: which epochs validate, when patience stops the run,
-and that the model ends with the weights of its best validation (the first of equal scores, epoch 0 included)."""
+and that the model ends with the weights of its best validation (the first of equal scores, epoch 0 included);
+what one training step, a refit without validation and the sampler's check do."""
 import copy
 
 import pytest
@@ -10,7 +11,8 @@ from cg.graph.build import build_graph
 from cg.loss import clipgraphs_loss
 from cg.model.encoders import GCNEncoder
 from cg.sampling import RoomAnchorSampler
-from cg.train.loop import fit, train_step
+from cg.errors import ConfigError
+from cg.train.loop import check_sampler, fit, train_for, train_step
 from tests.conftest import compose_config
 from tests.train.test_learning import toy
 
@@ -97,3 +99,40 @@ def test_a_non_finite_loss_stops_training_with_advice(parts):
     nan_loss = lambda *a: (a[0] * float("nan")).sum()
     with pytest.raises(FloatingPointError, match="loss.temperature"):
         train_step(model, parts, sampler, nan_loss, torch.optim.Adam(model.parameters()), torch.Generator().manual_seed(0))
+
+
+def _stepper(graph):
+    """A fresh network (with dropout, so the mode matters), its sampler, the paper's loss and Adam."""
+    torch.manual_seed(0)
+    model = GCNEncoder(8, [16], 8, dropout=0.5, negative_slope=0.2)
+    sampler = RoomAnchorSampler(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room,
+                                graph.pos_weight, k=4, batch_size=8)
+    return model, sampler, lambda *a: clipgraphs_loss(*a, temperature=0.1), torch.optim.Adam(model.parameters(), lr=0.05)
+
+
+def test_a_step_trains_in_training_mode_on_its_own_gradients(parts):
+    model, sampler, loss, optimizer = _stepper(parts)
+    model.eval()  # as a validation leaves it
+    modes = []
+    model.register_forward_pre_hook(lambda module, args: modes.append(module.training))
+    for parameter in model.parameters():
+        parameter.grad = torch.full_like(parameter, float("nan"))  # a gradient left from before the step
+    train_step(model, parts, sampler, loss, optimizer, torch.Generator().manual_seed(0))
+    assert modes == [True]
+    assert all(bool(torch.isfinite(parameter).all()) for parameter in model.parameters())
+
+
+def test_a_refit_takes_exactly_its_epochs_steps(parts):
+    model, sampler, loss, optimizer = _stepper(parts)
+    start, logged = copy.deepcopy(model.state_dict()), []
+    train_for(model, parts, sampler, loss, optimizer, 3, lambda values, step: logged.append((step, list(values))),
+              torch.Generator().manual_seed(0))
+    assert logged == [(1, ["train_loss"]), (2, ["train_loss"]), (3, ["train_loss"])]
+    assert not same(model.state_dict(), start)
+
+
+def test_the_sampler_check_refuses_more_negatives_than_the_graph_has(tmp_path):
+    node_room = torch.arange(3).repeat_interleave(6)  # 3 rooms: an object has 2 other rooms
+    check_sampler(compose_config(["sampling=object_anchor", "sampling.k=2"], tmp_path).sampling, node_room, 3)
+    with pytest.raises(ConfigError, match="sampling.k=3: expected at most 2 negative rooms"):
+        check_sampler(compose_config(["sampling=object_anchor", "sampling.k=3"], tmp_path).sampling, node_room, 3)
