@@ -79,9 +79,11 @@ def test_patience_counts_evaluations_without_a_gain(parts):
     assert logged[-1][0] == 5
 
 
-def test_patience_of_one_stops_at_the_first_stale_evaluation(parts):
+def test_patience_counts_stale_evaluations_from_the_first_one(parts):
     _, _, _, result, _ = fit_scripted(parts, [0.5, 0.4, 0.9], epochs=20, patience=1)
     assert (result.epochs_run, result.best_epoch, result.best_val) == (1, 0, 0.5)
+    _, _, _, result, _ = fit_scripted(parts, [0.5, 0.4, 0.3, 0.9], epochs=20, patience=2)  # no gain from the start
+    assert (result.epochs_run, result.best_epoch) == (2, 0)
 
 
 def test_validation_every_k_epochs_and_at_the_last(parts):
