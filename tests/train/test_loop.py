@@ -38,16 +38,21 @@ def parts(tmp_path_factory):
     return graph
 
 
-def fit_scripted(graph, scores, **train):
+def stepper(graph, dropout: float = 0.0):
+    """A fresh seeded network, its sampler over ``graph``, the paper's loss and Adam: what a run trains with."""
     torch.manual_seed(0)
-    model = GCNEncoder(8, [16], 8, dropout=0.0, negative_slope=0.2)
-    start = copy.deepcopy(model.state_dict())
+    model = GCNEncoder(8, [16], 8, dropout=dropout, negative_slope=0.2)
     sampler = RoomAnchorSampler(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room,
                                 graph.pos_weight, k=4, batch_size=8)
+    return model, sampler, lambda *a: clipgraphs_loss(*a, temperature=0.1), torch.optim.Adam(model.parameters(), lr=0.05)
+
+
+def fit_scripted(graph, scores, **train):
+    model, sampler, loss, optimizer = stepper(graph)
+    start = copy.deepcopy(model.state_dict())
     cfg = OmegaConf.create({"epochs": 6, "eval_every": 1, "patience": 100, "progress": False, "precision": "fp32", **train})
     script, logged = Script(scores), []
-    result = fit(model, graph, sampler, lambda *a: clipgraphs_loss(*a, temperature=0.1),
-                 torch.optim.Adam(model.parameters(), lr=0.05), cfg, script, lambda v, step: logged.append((step, v)),
+    result = fit(model, graph, sampler, loss, optimizer, cfg, script, lambda v, step: logged.append((step, v)),
                  torch.Generator().manual_seed(0))
     return model, start, script, result, logged
 
@@ -95,25 +100,14 @@ def test_validation_every_k_epochs_and_at_the_last(parts):
 
 
 def test_a_non_finite_loss_stops_training_with_advice(parts):
-    model = GCNEncoder(8, [16], 8, dropout=0.0, negative_slope=0.2)
-    sampler = RoomAnchorSampler(parts.room_nodes, torch.arange(len(parts.node_object)), parts.node_room,
-                                parts.pos_weight, k=4, batch_size=8)
+    model, sampler, _, optimizer = stepper(parts)
     nan_loss = lambda *a: (a[0] * float("nan")).sum()
     with pytest.raises(FloatingPointError, match="loss.temperature"):
-        train_step(model, parts, sampler, nan_loss, torch.optim.Adam(model.parameters()), torch.Generator().manual_seed(0))
-
-
-def _stepper(graph):
-    """A fresh network (with dropout, so the mode matters), its sampler, the paper's loss and Adam."""
-    torch.manual_seed(0)
-    model = GCNEncoder(8, [16], 8, dropout=0.5, negative_slope=0.2)
-    sampler = RoomAnchorSampler(graph.room_nodes, torch.arange(len(graph.node_object)), graph.node_room,
-                                graph.pos_weight, k=4, batch_size=8)
-    return model, sampler, lambda *a: clipgraphs_loss(*a, temperature=0.1), torch.optim.Adam(model.parameters(), lr=0.05)
+        train_step(model, parts, sampler, nan_loss, optimizer, torch.Generator().manual_seed(0))
 
 
 def test_a_step_trains_in_training_mode_on_its_own_gradients(parts):
-    model, sampler, loss, optimizer = _stepper(parts)
+    model, sampler, loss, optimizer = stepper(parts, dropout=0.5)  # with dropout, the mode matters
     model.eval()  # as a validation leaves it
     modes = []
     model.register_forward_pre_hook(lambda module, args: modes.append(module.training))
@@ -125,7 +119,7 @@ def test_a_step_trains_in_training_mode_on_its_own_gradients(parts):
 
 
 def test_a_refit_takes_exactly_its_epochs_steps(parts):
-    model, sampler, loss, optimizer = _stepper(parts)
+    model, sampler, loss, optimizer = stepper(parts)
     start, logged = copy.deepcopy(model.state_dict()), []
     train_for(model, parts, sampler, loss, optimizer, 3, lambda values, step: logged.append((step, list(values))),
               torch.Generator().manual_seed(0))
