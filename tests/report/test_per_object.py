@@ -8,6 +8,7 @@ import math
 import pandas as pd
 
 from cg.report.per_object import ARTIFACT, average, mean_ap, run_ap
+from tests.report.pages_store import csv
 
 # an object's AP in five seeds (reciprocal ranks); a float sum of them is 0.7873015873015872, ...873 or ...874
 # depending on the order, and pandas' groupby mean moved with it
@@ -28,7 +29,7 @@ def _artifacts(folder, rows: list[tuple[str, float]] | None) -> str:
     """A run's artifact folder (as a ``file:`` URI) holding ``rows`` as its per-object table, or none."""
     folder.mkdir()
     if rows is not None:
-        pd.DataFrame(rows, columns=["object", "ap"]).assign(rank=1).to_csv(folder / ARTIFACT, index=False)
+        (folder / ARTIFACT).write_text(csv(*zip(*rows)))  # the table a run logs, as the page fixtures write it
     return folder.as_uri()
 
 
