@@ -8,6 +8,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -25,6 +26,12 @@ class SmallMirror:
 
     def file(self, rel_path: str) -> Path:
         return self.root / rel_path
+
+
+def serve(monkeypatch: pytest.MonkeyPatch, module: ModuleType, rel_path: str, fake: Path) -> None:
+    """Serve ``fake`` as the cache's ``rel_path`` to ``module``'s loaders; other files come from the real cache."""
+    real = module.require
+    monkeypatch.setattr(module, "require", lambda rel: fake if rel == rel_path else real(rel))
 
 
 @pytest.fixture(autouse=True)

@@ -18,14 +18,9 @@ from cg.data import (
     rooms,
 )
 import cg.data.housekeep as housekeep
+from tests.data.conftest import serve
 
 GLOVE_SCORES = "housekeep/all_scores/glove-cm/or_scores.npy"
-
-
-def _serve(monkeypatch: pytest.MonkeyPatch, rel_path: str, fake: Path) -> None:
-    """Serve ``fake`` as the cache's ``rel_path``; other files come from the real cache."""
-    real = housekeep.require
-    monkeypatch.setattr(housekeep, "require", lambda rel: fake if rel == rel_path else real(rel))
 
 
 def test_annotations(data_env: Path) -> None:
@@ -73,7 +68,7 @@ def test_a_bad_annotation_field_is_named(data_env: Path, monkeypatch: pytest.Mon
     raw[field] = change(raw[field])
     fake = tmp_path / "data.npy"
     np.save(fake, np.array(raw, dtype=object), allow_pickle=True)
-    _serve(monkeypatch, housekeep.ANNOTATIONS_FILE, fake)
+    serve(monkeypatch, housekeep, housekeep.ANNOTATIONS_FILE, fake)
     with pytest.raises(DataError, match=rf"^{housekeep.ANNOTATIONS_FILE}: .*{message}"):
         housekeep_annotations()
 
@@ -82,7 +77,7 @@ def test_scores_missing_a_room(data_env: Path, monkeypatch: pytest.MonkeyPatch, 
     fake = tmp_path / "or_scores.npy"
     payload = {"scores": np.zeros((269, 16)), "objects": objects(), "rooms": rooms()[1:]}
     np.save(fake, np.array(payload, dtype=object), allow_pickle=True)
-    _serve(monkeypatch, GLOVE_SCORES, fake)
+    serve(monkeypatch, housekeep, GLOVE_SCORES, fake)
     with pytest.raises(DataError, match=r"or_scores.npy: field 'rooms' lacks \['bathroom'\]"):
         housekeep_scores("glove-cm")
 
@@ -92,7 +87,7 @@ def test_scores_of_an_object_we_do_not_know_are_refused(data_env: Path, monkeypa
     fake = tmp_path / "or_scores.npy"
     payload = {"scores": np.zeros((270, 17)), "objects": [*objects(), "flying_carpet"], "rooms": rooms()}
     np.save(fake, np.array(payload, dtype=object), allow_pickle=True)
-    _serve(monkeypatch, GLOVE_SCORES, fake)
+    serve(monkeypatch, housekeep, GLOVE_SCORES, fake)
     with pytest.raises(DataError, match=r"or_scores.npy: field 'objects' lacks \[\] and has unexpected \['flying_ca"):
         housekeep_scores("glove-cm")
 
@@ -100,7 +95,7 @@ def test_scores_of_an_object_we_do_not_know_are_refused(data_env: Path, monkeypa
 def test_scores_without_one_field_are_refused(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     fake = tmp_path / "or_scores.npy"
     np.save(fake, np.array({"scores": np.zeros((269, 17)), "objects": objects()}, dtype=object), allow_pickle=True)
-    _serve(monkeypatch, GLOVE_SCORES, fake)
+    serve(monkeypatch, housekeep, GLOVE_SCORES, fake)
     with pytest.raises(DataError, match=r"or_scores.npy: expected a dict with keys \['scores', 'objects', 'rooms'\], "
                                         r"found \['objects', 'scores'\]"):
         housekeep_scores("glove-cm")
@@ -111,7 +106,7 @@ def test_an_object_in_two_splits_is_refused(data_env: Path, monkeypatch: pytest.
     moved = {**split, "val": [*split["val"], split["train"][0]]}  # in train and in val: twice, not more
     fake = tmp_path / "splits.yaml"
     fake.write_text(yaml.safe_dump({"objects": moved}))
-    _serve(monkeypatch, housekeep.SPLITS_FILE, fake)
+    serve(monkeypatch, housekeep, housekeep.SPLITS_FILE, fake)
     with pytest.raises(DataError, match=rf"in two splits \['{split['train'][0]}'\], in none \[\]"):
         housekeep_split()
 
@@ -124,6 +119,6 @@ def test_a_split_file_that_is_not_plain_yaml_is_refused(data_env: Path, monkeypa
                                                         tmp_path: Path, text: str, message: str) -> None:
     fake = tmp_path / "splits.yaml"
     fake.write_text(text)
-    _serve(monkeypatch, housekeep.SPLITS_FILE, fake)
+    serve(monkeypatch, housekeep, housekeep.SPLITS_FILE, fake)
     with pytest.raises(DataError, match=rf"^housekeep/amt_data/splits.yaml: expected plain YAML \(.*{message}"):
         housekeep_split()

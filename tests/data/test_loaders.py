@@ -23,14 +23,9 @@ from cg.data import (
     rooms,
     text_embeddings,
 )
+from tests.data.conftest import serve
 
 FEATURES = "clipgraphs/input_embeddings/val_27_input/val27_clip_ViT-H_14_features.npy"
-
-
-def _serve(monkeypatch: pytest.MonkeyPatch, rel_path: str, fake: Path) -> None:
-    """Serve ``fake`` as the cache's ``rel_path``; other files come from the real cache."""
-    real = loaders.require
-    monkeypatch.setattr(loaders, "require", lambda rel: fake if rel == rel_path else real(rel))
 
 
 def test_names(data_env: Path) -> None:
@@ -46,7 +41,7 @@ def test_a_name_list_with_a_repeated_or_blank_name_is_refused(data_env: Path, mo
                                                                tmp_path: Path, lines, message) -> None:
     fake = tmp_path / "rooms.txt"
     fake.write_text("\n".join(lines) + "\n")
-    _serve(monkeypatch, loaders.ROOMS_FILE, fake)
+    serve(monkeypatch, loaders, loaders.ROOMS_FILE, fake)
     with pytest.raises(DataError, match=rf"clipgraphs/rooms.txt: {message}"):
         rooms()
 
@@ -131,7 +126,7 @@ def test_a_checkpoint_with_one_value_not_a_tensor_is_refused(data_env: Path, mon
                                                              tmp_path: Path) -> None:
     fake = tmp_path / "model2.pth"
     torch.save({"conv1.lin.weight": torch.zeros(2, 2), "note": "trained for 300 epochs"}, fake)
-    _serve(monkeypatch, loaders.CHECKPOINT_FILE, fake)
+    serve(monkeypatch, loaders, loaders.CHECKPOINT_FILE, fake)
     with pytest.raises(DataError, match="model2.pth: expected a state dict of str -> Tensor, found dict"):
         released_checkpoint()
 
@@ -145,7 +140,7 @@ def test_an_embedding_file_of_the_wrong_shape_is_named(data_env: Path, monkeypat
                                                        value, message) -> None:
     rel_path = "clipgraphs/input_embeddings/all_objs_clip_RN50.pt"
     torch.save(value, tmp_path / "objects.pt")
-    _serve(monkeypatch, rel_path, tmp_path / "objects.pt")
+    serve(monkeypatch, loaders, rel_path, tmp_path / "objects.pt")
     with pytest.raises(DataError, match=rf"^{rel_path}: {message}"):
         text_embeddings("clip_RN50")
 
@@ -156,7 +151,7 @@ def test_an_image_key_row_that_is_not_four_strings_is_named(data_env: Path, monk
                                                             tmp_path: Path, row) -> None:
     keys = [list(key) for key in image_keys()]
     (tmp_path / "keys.json").write_text(json.dumps([*keys[:3], row]))
-    _serve(monkeypatch, loaders.KEYS_FILE, tmp_path / "keys.json")
+    serve(monkeypatch, loaders, loaders.KEYS_FILE, tmp_path / "keys.json")
     with pytest.raises(DataError, match=r"keys.json: row 3 is .*, expected 4 strings"):
         image_keys()
 
@@ -165,7 +160,7 @@ def _fake_ground_truth(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, mapping:
     """Serve ``mapping`` as all_obj_rel.npy; other files come from the real cache."""
     fake = tmp_path / "all_obj_rel.npy"
     np.save(fake, np.array(mapping, dtype=object), allow_pickle=True)
-    _serve(monkeypatch, loaders.GROUND_TRUTH_FILE, fake)
+    serve(monkeypatch, loaders, loaders.GROUND_TRUTH_FILE, fake)
 
 
 def test_ground_truth_object_in_two_rooms(data_env: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
