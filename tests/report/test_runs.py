@@ -105,10 +105,10 @@ def test_load_runs_reads_the_finished_evaluating_runs_of_the_store_it_is_given_o
     client = MlflowClient(uri)
     exp = client.create_experiment("clipgraphs", artifact_location=(tmp_path / "artifacts").as_uri())
     made = {}
-    for start, (name, role, status) in enumerate([("late", "job", "FINISHED"), ("trial", "trial", "FINISHED"),
-                                                  ("parent", "multirun", "FINISHED"), ("live", "job", None),
-                                                  ("early", "job", "FINISHED")]):
-        run = client.create_run(exp, start_time=[30, 20, 10, 40, 5][start], tags={"cg.role": role}, run_name=name)
+    for name, role, status, start in [("late", "job", "FINISHED", 30), ("trial", "trial", "FINISHED", 20),
+                                      ("parent", "multirun", "FINISHED", 10), ("live", "job", None, 40),
+                                      ("early", "job", "FINISHED", 5)]:
+        run = client.create_run(exp, start_time=start, tags={"cg.role": role}, run_name=name)
         client.log_param(run.info.run_id, "model", name)
         if status:
             client.set_terminated(run.info.run_id, status)
